@@ -1,0 +1,21 @@
+"""Dynamics laws sharing one interface (:class:`~auvctl.controllers.base.DynamicsLaw`)."""
+
+from .base import DynamicsLaw, LawContext
+from .diarc import DIARC, DIARCGains
+from .ismc import ISMC, ISMCGains
+
+REGISTRY = {"ismc": ISMC, "diarc": DIARC}
+
+
+def make(spec) -> DynamicsLaw:
+    """A controller from its lower-case name (``"ismc"``, ``"diarc"``) or an instance."""
+    if isinstance(spec, DynamicsLaw):
+        return spec
+    if isinstance(spec, str) and spec.lower() in REGISTRY:
+        return REGISTRY[spec.lower()]()
+    raise ValueError(f"controller must be one of {sorted(REGISTRY)} or a DynamicsLaw "
+                     f"instance, got {spec!r}")
+
+
+__all__ = ["DynamicsLaw", "LawContext", "DIARC", "DIARCGains", "ISMC", "ISMCGains", "make",
+           "REGISTRY"]

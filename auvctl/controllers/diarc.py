@@ -1,0 +1,179 @@
+"""DIARC dynamics law (Section 3.4, Eqs. 14–30).
+
+τ = U_s1 + U_a1 + U_s2 + U_a2 (Eq. 22) per channel i (surge, pitch, yaw):
+
+    U_s1 = −k_i e_i                       linear feedback (Eq. 23)
+    U_a1 = −φ_iᵀθ̂_i                      adjustable model compensation (Eq. 23)
+    U_s2 = −h_i² e_i / (4ε_i)             nonlinear robust feedback (Eq. 27)
+    U_a2 = −d̂_ci                          fast dynamic compensation (Eqs. 24–25)
+
+θ̂_i is driven by projected, rate-limited least squares (Eqs. 15, 28–30) on the filtered
+regression 0 = ψ_iᵀθ_i + τ_i + D_i, ψ_i = [φ_i without its −ν̇_d entry; −ν̇_i] filtered by
+H_f(s) = 1/(τ_f s + 1) (DESIGN.md on Eq. 28); the filtered acceleration is −(ν_i − H_f ν_i)/τ_f,
+so no measured signal is differentiated.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import casadi as ca
+import numpy as np
+
+from .. import adaptation
+from .base import DynamicsLaw, LawContext, check_positive, robust_bound
+
+SIZES = (5, 5, 4)
+NU_INDEX = (5, 8, 9)   # u, q, r in the state vector
+
+
+@dataclass(frozen=True)
+class DIARCGains:
+    """The paper's DIARC gains (Section 4) and the values it leaves out.
+
+    Not in the paper, chosen here: ``D_max`` (covers Disturbances 1 and 2 for u ≤ 2 m/s,
+    |q|, |r| ≤ 0.5 rad/s), ``rho_M`` = 1000 (bound on trace Γ_i, which bounds λ_max),
+    ``tau_f`` = 0.2 s (regression filter, well above dt and below the vehicle's time
+    constants of several seconds), ``adapt`` (False freezes θ̂ at the belief and d̂ at 0:
+    the fixed-model law).
+    """
+
+    k: tuple = (2.0, 90.0, 12.5)                 # k_su, k_sq, k_sr
+    eps: tuple = (3000.0, 3000.0, 3000.0)        # ε_i
+    dc_max: tuple = (10.0, 20.0, 10.0)           # d_cimax
+    nu: tuple = (10.0, 10.0, 10.0)               # ν_i (normalisation, Eq. 29)
+    alpha: tuple = (10.0, 1.0, 1.0)              # α_i forgetting factors (Eq. 30)
+    gamma0: tuple = (1.0, 1.0, 1.0)              # Γ_i(0) = γ0_i · I
+    rate_max: tuple = (10.0, 10.0, 10.0)         # θ̇_Mi
+    gamma_dc: tuple = (10.0, 1.0, 1.0)           # Γ_dci
+    rate_max_dc: tuple = (50.0, 50.0, 100.0)     # θ̇_Mci
+    D_max: tuple = (110.0, 50.0, 50.0)           # D_imax (chosen, see above)
+    rho_M: tuple = (1000.0, 1000.0, 1000.0)      # ρ_Mi (chosen)
+    tau_f: float = 0.2                           # H_f time constant, s (chosen)
+    adapt: bool = True
+
+    def __post_init__(self) -> None:
+        for name in ("k", "eps", "dc_max", "nu", "alpha", "gamma0", "rate_max", "gamma_dc",
+                     "rate_max_dc", "D_max", "rho_M"):
+            vals = check_positive("DIARCGains", name, getattr(self, name),
+                                  allow_zero=name in ("dc_max", "nu", "alpha", "D_max"))
+            if len(vals) != 3:
+                raise ValueError(f"DIARCGains.{name} needs 3 values (surge, pitch, yaw), "
+                                 f"got {getattr(self, name)!r}")
+            object.__setattr__(self, name, vals)
+        check_positive("DIARCGains", "tau_f", self.tau_f)
+        if not isinstance(self.adapt, bool):
+            raise ValueError(f"DIARCGains.adapt must be True or False, got {self.adapt!r}")
+
+
+def _layout():
+    """Offsets of the controller state blocks: θ̂_i, Γ_i, d̂, ψ_f,i, ν_f, τ_f."""
+    off, blocks = 0, {}
+    for i, n in enumerate(SIZES):
+        blocks[f"theta{i}"] = (off, off + n); off += n
+    for i, n in enumerate(SIZES):
+        blocks[f"Gamma{i}"] = (off, off + n * n); off += n * n
+    blocks["d_hat"] = (off, off + 3); off += 3
+    for i, n in enumerate(SIZES):
+        blocks[f"psi_f{i}"] = (off, off + n - 1); off += n - 1
+    blocks["nu_f"] = (off, off + 3); off += 3
+    blocks["tau_f"] = (off, off + 3); off += 3
+    return blocks, off
+
+
+BLOCKS, STATE_SIZE = _layout()
+
+
+class DIARC(DynamicsLaw):
+    """Integrated direct/indirect adaptive robust control (the paper's dynamics law)."""
+
+    name = "diarc"
+
+    def __init__(self, gains: DIARCGains | None = None) -> None:
+        self.gains = gains or DIARCGains()
+
+    def state_size(self) -> int:
+        return STATE_SIZE
+
+    def initial_state(self, belief) -> np.ndarray:
+        """θ̂_i(0) = the belief's θ_i (inside Ω_θ), Γ_i(0) = γ0_i I, filters and d̂ at 0."""
+        from ..params import lumped
+        c = np.zeros(STATE_SIZE)
+        for i, th in enumerate(lumped(belief.params)):
+            a, b = BLOCKS[f"theta{i}"]
+            c[a:b] = th
+            a, b = BLOCKS[f"Gamma{i}"]
+            c[a:b] = (self.gains.gamma0[i] * np.eye(SIZES[i])).ravel()
+        return c
+
+    @staticmethod
+    def _get(c, name):
+        a, b = BLOCKS[name]
+        return c[a:b]
+
+    def control(self, ctx: LawContext, c):
+        g = self.gains
+        d_hat = self._get(c, "d_hat")
+        tau = []
+        for i in range(3):
+            phi = ctx.phi[i]
+            theta_hat = self._get(c, f"theta{i}")
+            h = robust_bound(phi, ctx.theta_lo[i], ctx.theta_hi[i], g.D_max[i], g.dc_max[i])
+            tau.append(-g.k[i] * ctx.e[i]                      # U_s1, Eq. 23
+                       - ca.dot(phi, theta_hat)                 # U_a1, Eq. 23
+                       - h ** 2 * ctx.e[i] / (4 * g.eps[i])     # U_s2, Eq. 27
+                       - d_hat[i])                              # U_a2, Eq. 24
+        return ca.vertcat(*tau)
+
+    def regression(self, ctx: LawContext, c):
+        """Filtered regressors ψ_if of Eq. 28 from the filter states (one per channel)."""
+        nu_f = self._get(c, "nu_f")
+        out = []
+        for i in range(3):
+            nu_i = ctx.state[NU_INDEX[i]]
+            acc_f = (nu_i - nu_f[i]) / self.gains.tau_f       # H_f ν̇_i, not differentiated
+            out.append(ca.vertcat(self._get(c, f"psi_f{i}"), -acc_f))
+        return out
+
+    def update(self, ctx: LawContext, c, tau):
+        g = self.gains
+        dt = ctx.dt
+        a = dt / g.tau_f
+        tau_f = self._get(c, "tau_f")
+        psi_f = self.regression(ctx, c)
+        parts = {}
+        for i, n in enumerate(SIZES):
+            theta_hat = self._get(c, f"theta{i}")
+            Gamma = ca.reshape(self._get(c, f"Gamma{i}"), n, n)
+            if g.adapt:
+                theta_next, Gamma_next, _ = adaptation.ls_update(
+                    theta_hat, Gamma, psi_f[i], tau_f[i], ctx.theta_lo[i],
+                    ctx.theta_hi[i], g.rate_max[i], g.nu[i], g.alpha[i], g.rho_M[i], dt)
+            else:
+                theta_next, Gamma_next = theta_hat, Gamma
+            parts[f"theta{i}"] = theta_next
+            parts[f"Gamma{i}"] = ca.reshape(Gamma_next, n * n, 1)
+            # H_f on φ_i without its −ν̇_d entry (explicit Euler, dt ≪ τ_f)
+            pf = self._get(c, f"psi_f{i}")
+            parts[f"psi_f{i}"] = pf + a * (ctx.phi[i][0:n - 1] - pf)
+        d_hat = self._get(c, "d_hat")
+        parts["d_hat"] = ca.vertcat(*[
+            adaptation.dc_update(d_hat[i], ctx.e[i], g.gamma_dc[i], g.dc_max[i],
+                                 g.rate_max_dc[i], dt) if g.adapt else d_hat[i]
+            for i in range(3)])
+        nu = ca.vertcat(*[ctx.state[j] for j in NU_INDEX])
+        nu_f = self._get(c, "nu_f")
+        parts["nu_f"] = nu_f + a * (nu - nu_f)
+        parts["tau_f"] = tau_f + a * (tau - tau_f)
+        return ca.vertcat(*[parts[name] for name in BLOCKS])
+
+    def log(self, c):
+        """θ̂1 (5), θ̂2 (5), θ̂3 (4), d̂_c (3)."""
+        return ca.vertcat(c[0:BLOCKS["theta2"][1]], c[BLOCKS["d_hat"][0]:BLOCKS["d_hat"][1]])
+
+    def unpack(self, log: np.ndarray) -> dict:
+        return {"theta_hat1": log[:, 0:5], "theta_hat2": log[:, 5:10],
+                "theta_hat3": log[:, 10:14], "d_hat": log[:, 14:17]}
+
+    def to_dict(self) -> dict:
+        return {"name": self.name, "gains": asdict(self.gains)}

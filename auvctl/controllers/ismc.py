@@ -1,0 +1,97 @@
+"""Integral sliding-mode control (ISMC) baseline on the shared kinematics law.
+
+Global integral sliding surface (Jiang, Guo & Yu, CCDC 2018) per velocity channel:
+
+    S_i = e_i + λ ∫ e_i dt − e_i(0)
+
+with a nominal-model equivalent control (the controller's belief, never the truth) and a
+boundary-layer switching term (Slotine & Li 1991):
+
+    τ_i = −φ_iᵀθ_belief,i − Θ_belief,i λ e_i − k_i S_i − η_i sat(S_i / φ_i).
+
+Gain rule ("Comparing fairly", DESIGN.md): k_i equals DIARC's linear gain, η_i equals DIARC's
+robust bound h_i (Eq. 27, same D_max and d_cmax), and the layer φ_i = 4ε_i/h_i so that inside it
+the switching term equals DIARC's robust term −h_i² e_i/(4ε_i).
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import casadi as ca
+import numpy as np
+
+from .base import INERTIA_INDEX, DynamicsLaw, LawContext, check_positive, robust_bound
+
+
+@dataclass(frozen=True)
+class ISMCGains:
+    """ISMC gains; the defaults follow the rule above from DIARC's paper gains."""
+
+    k: tuple = (2.0, 90.0, 12.5)
+    lam: float = 0.1                 # λ, 1/s (Jiang, Guo & Yu)
+    eps: tuple = (3000.0, 3000.0, 3000.0)
+    D_max: tuple = (110.0, 50.0, 50.0)
+    dc_max: tuple = (10.0, 20.0, 10.0)
+
+    def __post_init__(self) -> None:
+        for name in ("k", "eps", "D_max", "dc_max"):
+            vals = check_positive("ISMCGains", name, getattr(self, name),
+                                  allow_zero=name in ("D_max", "dc_max"))
+            if len(vals) != 3:
+                raise ValueError(f"ISMCGains.{name} needs 3 values (surge, pitch, yaw), "
+                                 f"got {getattr(self, name)!r}")
+            object.__setattr__(self, name, vals)
+        check_positive("ISMCGains", "lam", self.lam)
+
+    @classmethod
+    def from_diarc(cls, g, lam: float = 0.1) -> ISMCGains:
+        """The stated rule: same k, ε, D_max, d_cmax as the DIARC gains ``g``."""
+        return cls(k=g.k, lam=lam, eps=g.eps, D_max=g.D_max, dc_max=g.dc_max)
+
+
+class ISMC(DynamicsLaw):
+    """Integral sliding-mode dynamics law. State: [∫e (3), e(0) (3), started (1)]."""
+
+    name = "ismc"
+
+    def __init__(self, gains: ISMCGains | None = None) -> None:
+        self.gains = gains or ISMCGains()
+
+    def state_size(self) -> int:
+        return 7
+
+    def initial_state(self, belief) -> np.ndarray:
+        return np.zeros(7)
+
+    def _surface(self, ctx: LawContext, c):
+        started = c[6]
+        e0 = ca.if_else(started > 0.5, c[3:6], ctx.e)   # e(0) latched at the first sample
+        return ctx.e + self.gains.lam * c[0:3] - e0, e0
+
+    def control(self, ctx: LawContext, c):
+        g = self.gains
+        S, _ = self._surface(ctx, c)
+        tau = []
+        for i in range(3):
+            phi, th = ctx.phi[i], ctx.theta_belief[i]
+            inertia = th[INERTIA_INDEX[i]]
+            h = robust_bound(phi, ctx.theta_lo[i], ctx.theta_hi[i], g.D_max[i], g.dc_max[i])
+            layer = 4 * g.eps[i] / h
+            switch = h * ca.fmin(ca.fmax(S[i] / layer, -1), 1)
+            tau.append(-ca.dot(phi, th) - inertia * g.lam * ctx.e[i]
+                       - g.k[i] * S[i] - switch)
+        return ca.vertcat(*tau)
+
+    def update(self, ctx: LawContext, c, tau):
+        _, e0 = self._surface(ctx, c)
+        return ca.vertcat(c[0:3] + ctx.dt * ctx.e, e0, 1)
+
+    def log(self, c):
+        return c[0:3]
+
+    def unpack(self, log: np.ndarray) -> dict:
+        return {"integral_e": log[:, 0:3]}
+
+    def to_dict(self) -> dict:
+        return {"name": self.name, "gains": asdict(self.gains)}

@@ -1,0 +1,140 @@
+"""External disturbances D(t, ν, params) = [Du, Dv, Dw, Dq, Dr] as CasADi expressions.
+
+``nu`` is a CasADi column [u, v, w, q, r]; ``params`` exposes the true vehicle's fields as
+attributes (``params.m11``...). The paper's disturbances take optional phases of their
+sinusoids (zero reproduces the paper) so Monte Carlo studies can vary them without a new
+expression.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Callable
+
+import casadi as ca
+import numpy as np
+
+N_PHASES = 2  # phases of the 0.3 rad/s and the 0.1 rad/s components
+
+
+@dataclass(frozen=True)
+class Disturbance:
+    """A disturbance model.
+
+    Parameters
+    ----------
+    name : str
+        Label for results.
+    func : callable
+        ``func(t, nu, params, phase) -> 5 expressions`` (N, N, N, N·m, N·m).
+    phase : tuple of float
+        Phases (rad) fed to ``func`` as a numeric input of the step function; their count is
+        fixed by the model (``len(phase)``).
+    """
+
+    name: str
+    func: Callable
+    phase: tuple = field(default=())
+
+    def __post_init__(self) -> None:
+        ph = tuple(float(p) for p in self.phase)
+        if not all(np.isfinite(ph)):
+            raise ValueError(f"Disturbance.phase must be finite, got {self.phase!r}")
+        object.__setattr__(self, "phase", ph)
+
+    def expr(self, t, nu, params, phase=None):
+        """Symbolic D (5×1); ``phase`` defaults to the stored numeric phases."""
+        if phase is None:
+            phase = self.phase
+        try:
+            out = self.func(t, nu, params, phase)
+        except Exception as exc:
+            raise ValueError(f"disturbance {self.name!r} raised {type(exc).__name__}: {exc}") from exc
+        if not isinstance(out, (tuple, list)) or len(out) != 5:
+            raise ValueError(f"disturbance {self.name!r} must return (Du, Dv, Dw, Dq, Dr), got "
+                             f"{type(out).__name__}"
+                             + (f" of length {len(out)}" if hasattr(out, "__len__") else ""))
+        try:
+            d = ca.vertcat(*[ca.SX(o) if not isinstance(o, (ca.SX, ca.MX)) else o for o in out])
+        except Exception as exc:
+            raise ValueError(f"disturbance {self.name!r} must return CasADi expressions or "
+                             f"numbers: {exc}") from exc
+        if d.shape != (5, 1):
+            raise ValueError(f"disturbance {self.name!r} must return five scalars, got {d.shape}")
+        return d
+
+    def with_phase(self, phase) -> Disturbance:
+        phase = tuple(float(p) for p in phase)
+        if len(phase) != len(self.phase):
+            raise ValueError(f"disturbance {self.name!r} takes {len(self.phase)} phases, "
+                             f"got {len(phase)}")
+        return Disturbance(self.name, self.func, phase)
+
+    def evaluate(self, t: float, nu, params) -> np.ndarray:
+        """Numeric D at time ``t`` (s) and velocities ``nu`` (5,) for true ``params``."""
+        from .params import ParamSymbols
+        ts = ca.SX.sym("t")
+        nus = ca.SX.sym("nu", 5)
+        f = ca.Function("D", [ts, nus], [self.expr(ts, nus, ParamSymbols(params.to_vector()))])
+        return f(float(t), np.asarray(nu, dtype=float)).full().ravel()
+
+
+def _none(t, nu, params, phase):
+    return 0, 0, 0, 0, 0
+
+
+def _paper1(t, nu, params, phase):
+    """Eq. (34): time-varying and velocity-dependent."""
+    s3, c3 = ca.sin(0.3 * t + phase[0]), ca.cos(0.3 * t + phase[0])
+    s1, c1 = ca.sin(0.1 * t + phase[1]), ca.cos(0.1 * t + phase[1])
+    u, v, w, q, r = (nu[i] for i in range(5))
+    return (20 * s3 + 2 * c1 + 20 * u ** 2 + 2,
+            15 * s3 + 1.5 * c1 + 15 * v ** 2 + 1.5,
+            15 * s3 + 1.5 * c1 + 15 * w ** 2 + 1.5,
+            30 * c3 + 6 * s1 + 30 * q ** 2 + 6,
+            30 * c3 + 6 * s1 + 30 * r ** 2 + 6)
+
+
+def _paper2(t, nu, params, phase):
+    """Eq. (35): proportional to the true inertias."""
+    s3, c3 = ca.sin(0.3 * t + phase[0]), ca.cos(0.3 * t + phase[0])
+    return (params.m11 * (0.1 * s3 + 0.01),
+            0.5 * params.m22 * (0.1 * s3 + 0.01),
+            0.5 * params.m33 * (0.1 * s3 + 0.01),
+            4 * params.m55 * (0.1 * c3 + 0.01),
+            4 * params.m66 * (0.1 * c3 + 0.01))
+
+
+def none() -> Disturbance:
+    return Disturbance("none", _none)
+
+
+def paper(number: int, phase=(0.0, 0.0)) -> Disturbance:
+    """Disturbance 1 (Eq. 34) or 2 (Eq. 35) of the paper."""
+    if number == 1:
+        return Disturbance("1", _paper1, tuple(phase))
+    if number == 2:
+        return Disturbance("2", _paper2, tuple(phase))
+    raise ValueError(f"paper disturbance must be 1 or 2, got {number!r}")
+
+
+def user(func: Callable, name: str | None = None) -> Disturbance:
+    """Wrap a user function ``func(t, nu, params) -> (Du, Dv, Dw, Dq, Dr)``."""
+    if not callable(func):
+        raise ValueError(f"disturbance must be callable, got {type(func).__name__}")
+    return Disturbance(name or getattr(func, "__name__", "user"),
+                       lambda t, nu, params, phase: func(t, nu, params))
+
+
+def resolve(spec) -> Disturbance:
+    """``None``/"none", 1, 2, "1", "2", a Disturbance, or a callable ``f(t, nu, params)``."""
+    if isinstance(spec, Disturbance):
+        return spec
+    if spec is None or spec == "none":
+        return none()
+    if isinstance(spec, (int, str)) and str(spec) in ("1", "2") and not isinstance(spec, bool):
+        return paper(int(spec))
+    if callable(spec):
+        return user(spec)
+    raise ValueError(f"disturbance must be None, 'none', 1, 2 or a callable f(t, nu, params), "
+                     f"got {spec!r}")

@@ -1,0 +1,248 @@
+"""Vehicle parameters, the controller's belief about them, and the parameter bounds.
+
+All values are SI: kg, kg·m², kg/s, kg/m, N·m. ``restoring`` is the pitch restoring
+coefficient z_G·W − z_B·B of Eq. 2 (N·m).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+
+FIELDS = (
+    "m11", "m22", "m33", "m55", "m66",
+    "Xu", "Xuu", "Yv", "Yvv", "Zw", "Zww", "Mq", "Mqq", "Nr", "Nrr",
+    "restoring",
+)
+INERTIAS = ("m11", "m22", "m33", "m55", "m66")
+HYDRO = ("Xu", "Xuu", "Yv", "Yvv", "Zw", "Zww", "Mq", "Mqq", "Nr", "Nrr")
+
+# Lumped parameters of Eq. 21: (name, expression over the primitive fields).
+LUMPED = (
+    (("m22",), ("m33",), ("Xu",), ("Xuu",), ("m11",)),                    # θ1
+    (("m33", "-m11"), ("Mq",), ("Mqq",), ("restoring",), ("m55",)),       # θ2
+    (("m22", "-m11"), ("Nr",), ("Nrr",), ("m66",)),                       # θ3
+)
+
+
+def _check_finite(owner: str, name: str, value: float) -> None:
+    if not isinstance(value, (int, float, np.floating, np.integer)) or isinstance(value, bool):
+        raise ValueError(f"{owner}.{name} must be a real number, got {value!r}")
+    if not math.isfinite(value):
+        raise ValueError(f"{owner}.{name} must be finite, got {value!r}")
+
+
+@dataclass(frozen=True)
+class AUVParams:
+    """Rigid-body-plus-added-mass and hydrodynamic parameters of the 5-DOF AUV (Eq. 2).
+
+    Defaults are not set: use :meth:`nominal` for the paper's vehicle (Pettersen & Egeland 1999).
+    Inertias must be positive; drag coefficients and ``restoring`` must be finite and
+    non-negative (a negative drag would inject energy).
+    """
+
+    m11: float
+    m22: float
+    m33: float
+    m55: float
+    m66: float
+    Xu: float
+    Xuu: float
+    Yv: float
+    Yvv: float
+    Zw: float
+    Zww: float
+    Mq: float
+    Mqq: float
+    Nr: float
+    Nrr: float
+    restoring: float
+
+    def __post_init__(self) -> None:
+        for name in FIELDS:
+            value = getattr(self, name)
+            _check_finite("AUVParams", name, value)
+            if name in INERTIAS and value <= 0:
+                raise ValueError(f"AUVParams.{name} must be > 0 (an inertia), got {value!r}")
+            if name not in INERTIAS and value < 0:
+                raise ValueError(f"AUVParams.{name} must be >= 0, got {value!r}")
+
+    @classmethod
+    def nominal(cls) -> AUVParams:
+        """The paper's vehicle (Pettersen & Egeland 1999; DESIGN.md "Reading the paper").
+
+        ``restoring`` = 0.02 m × 1813 N = 36.26 N·m; sources disagree, so it is a default,
+        not a truth.
+        """
+        return cls(m11=215.0, m22=265.0, m33=265.0, m55=80.0, m66=80.0,
+                   Xu=70.0, Xuu=100.0, Yv=100.0, Yvv=200.0, Zw=100.0, Zww=200.0,
+                   Mq=50.0, Mqq=100.0, Nr=50.0, Nrr=100.0, restoring=0.02 * 1813.0)
+
+    def to_vector(self) -> np.ndarray:
+        """Parameters in the order of :data:`FIELDS`, shape (16,)."""
+        return np.array([getattr(self, f) for f in FIELDS], dtype=float)
+
+    @classmethod
+    def from_vector(cls, vec) -> AUVParams:
+        vec = np.asarray(vec, dtype=float).ravel()
+        if vec.shape != (len(FIELDS),):
+            raise ValueError(f"AUVParams vector must have {len(FIELDS)} entries, got {vec.shape}")
+        return cls(**{f: float(v) for f, v in zip(FIELDS, vec)})
+
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+    def scaled(self, factors: dict) -> AUVParams:
+        """A copy with each named field multiplied by its factor."""
+        unknown = set(factors) - set(FIELDS)
+        if unknown:
+            raise ValueError(f"unknown AUVParams field(s) {sorted(unknown)}; allowed: {FIELDS}")
+        return dataclasses.replace(self, **{k: getattr(self, k) * v for k, v in factors.items()})
+
+
+class ParamSymbols:
+    """Attribute access to a symbolic (or numeric) parameter vector in :data:`FIELDS` order.
+
+    Lets the same Python expression (a disturbance, the dynamics) use ``p.m11`` whether ``p``
+    holds CasADi symbols inside a step function or plain numbers.
+    """
+
+    def __init__(self, vec) -> None:
+        self._vec = vec
+        for i, name in enumerate(FIELDS):
+            setattr(self, name, vec[i])
+
+    @property
+    def vector(self):
+        return self._vec
+
+
+def lumped(p) -> tuple[list, list, list]:
+    """θ1, θ2, θ3 of Eq. 21 from primitive parameters ``p`` (AUVParams or ParamSymbols)."""
+    out = []
+    for group in LUMPED:
+        theta = []
+        for terms in group:
+            value = 0
+            for term in terms:
+                sign, name = (-1, term[1:]) if term.startswith("-") else (1, term)
+                value = value + sign * getattr(p, name)
+            theta.append(value)
+        out.append(theta)
+    return out[0], out[1], out[2]
+
+
+@dataclass(frozen=True)
+class Deviation:
+    """Fractional deviations δ of the controller's belief: belief = true × (1 − δ).
+
+    ``inertia`` applies to m11, m22, m33; ``rotational`` to m55, m66 and every hydrodynamic
+    coefficient (the paper's "30 % on m44 [read m66], m55 and the hydrodynamic coefficients").
+    The restoring coefficient is hydrostatic and is never deviated.
+    """
+
+    inertia: float = 0.10
+    rotational: float = 0.30
+
+    def __post_init__(self) -> None:
+        for name in ("inertia", "rotational"):
+            value = getattr(self, name)
+            _check_finite("Deviation", name, value)
+            if not 0 <= value < 1:
+                raise ValueError(f"Deviation.{name} must be in [0, 1), got {value!r}")
+
+    def max_for(self, field: str) -> float:
+        if field == "restoring":
+            return 0.0
+        return self.inertia if field in ("m11", "m22", "m33") else self.rotational
+
+
+DeviationMode = Literal["paper", "none", "random"]
+
+
+@dataclass(frozen=True)
+class Belief:
+    """The controller's model of the vehicle, with the bounds of Ω_θ that contain the truth.
+
+    Attributes
+    ----------
+    params : AUVParams
+        The controller's belief (nominal model used by every dynamics law).
+    lo, hi : AUVParams-like vectors, shape (16,)
+        Primitive bounds: belief/(1 + δ_max) … belief/(1 − δ_max); the restoring coefficient
+        gets ±``restoring_margin`` since the controller cannot know it exactly either.
+    """
+
+    params: AUVParams
+    lo: tuple
+    hi: tuple
+    mode: str = "paper"
+    seed: int | None = None
+
+    def theta_bounds(self) -> tuple[list[np.ndarray], list[np.ndarray]]:
+        """Bounds θ_imin, θ_imax of the lumped parameters by interval arithmetic."""
+        lo = ParamSymbols(np.asarray(self.lo))
+        hi = ParamSymbols(np.asarray(self.hi))
+        mins, maxs = [], []
+        for group in LUMPED:
+            gmin, gmax = [], []
+            for terms in group:
+                a = b = 0.0
+                for term in terms:
+                    if term.startswith("-"):
+                        a -= getattr(hi, term[1:])
+                        b -= getattr(lo, term[1:])
+                    else:
+                        a += getattr(lo, term)
+                        b += getattr(hi, term)
+                gmin.append(a)
+                gmax.append(b)
+            mins.append(np.array(gmin))
+            maxs.append(np.array(gmax))
+        return mins, maxs
+
+    def to_dict(self) -> dict:
+        return {"params": self.params.to_dict(), "mode": self.mode, "seed": self.seed,
+                "lo": list(self.lo), "hi": list(self.hi)}
+
+
+def make_belief(true: AUVParams, mode: DeviationMode = "paper", seed: int | None = None,
+                deviation: Deviation = Deviation(), restoring_margin: float = 0.10) -> Belief:
+    """Build the controller's belief from the true plant.
+
+    Parameters
+    ----------
+    true : AUVParams
+        The plant's parameters.
+    mode : {"paper", "none", "random"}
+        ``paper``: δ = δ_max on every deviated field (the controller underestimates inertia and
+        damping). ``none``: belief = truth. ``random``: each δ drawn independently, uniform in
+        [−δ_max, δ_max], from ``numpy.random.default_rng(seed)``.
+    """
+    if mode not in ("paper", "none", "random"):
+        raise ValueError(f"deviation mode must be one of 'paper', 'none', 'random', got {mode!r}")
+    if mode == "random" and seed is None:
+        raise ValueError("deviation mode 'random' needs a seed (an int), got seed=None")
+    _check_finite("make_belief", "restoring_margin", restoring_margin)
+    if not 0 <= restoring_margin < 1:
+        raise ValueError(f"restoring_margin must be in [0, 1), got {restoring_margin!r}")
+    rng = np.random.default_rng(seed) if mode == "random" else None
+    values, lo, hi = {}, [], []
+    for name in FIELDS:
+        dmax = deviation.max_for(name)
+        if mode == "paper":
+            delta = dmax
+        elif mode == "random":
+            delta = float(rng.uniform(-dmax, dmax)) if dmax > 0 else 0.0
+        else:
+            delta = 0.0
+        belief = getattr(true, name) * (1.0 - delta)
+        values[name] = belief
+        margin = restoring_margin if name == "restoring" else dmax
+        lo.append(belief / (1.0 + margin))
+        hi.append(belief / (1.0 - margin) if margin > 0 else belief)
+    return Belief(params=AUVParams(**values), lo=tuple(lo), hi=tuple(hi), mode=mode, seed=seed)

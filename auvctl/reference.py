@@ -1,0 +1,189 @@
+"""Reference trajectories η_1d(t) = [x_d, y_d, z_d] as CasADi expressions of time.
+
+Path angles (Section 2.2): θ_d = atan(−ż_d / √(ẋ_d² + ẏ_d²)), ψ_d = atan2(ẏ_d, ẋ_d);
+U_d = √(ẋ_d² + ẏ_d² + ż_d²). Every derivative is exact (CasADi differentiation in t); at the
+joints of a piecewise trajectory the branch that starts there applies (right-sided).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Callable
+
+import casadi as ca
+import numpy as np
+
+MAX_PITCH_DEG = 30.0  # Assumption 1
+
+
+def piecewise(t, breaks, pieces):
+    """``pieces[i]`` on [breaks[i-1], breaks[i]); the last piece from breaks[-1] on.
+
+    ``len(pieces) == len(breaks) + 1``. The comparison ``t < break`` makes the branch that
+    starts at a joint apply there, so derivatives are right-sided.
+    """
+    if len(pieces) != len(breaks) + 1:
+        raise ValueError(f"piecewise needs len(breaks) + 1 pieces, got {len(pieces)} pieces "
+                         f"for {len(breaks)} breaks")
+    out = pieces[-1]
+    for b, piece in zip(reversed(breaks), reversed(pieces[:-1])):
+        out = ca.if_else(t < b, piece, out)
+    return out
+
+
+def path_angles(vel):
+    """θ_d, ψ_d, U_d from the reference velocity [ẋ_d, ẏ_d, ż_d] (Section 2.2)."""
+    horiz = ca.sqrt(vel[0] ** 2 + vel[1] ** 2)
+    theta_d = ca.atan(-vel[2] / horiz)
+    psi_d = ca.atan2(vel[1], vel[0])
+    U_d = ca.sqrt(vel[0] ** 2 + vel[1] ** 2 + vel[2] ** 2)
+    return theta_d, psi_d, U_d
+
+
+class Trajectory:
+    """A 3-D reference given by ``func(t) -> (x_d, y_d, z_d)`` in CasADi operations.
+
+    Parameters
+    ----------
+    func : callable
+        Takes a scalar CasADi SX time and returns three CasADi expressions (m, NED).
+    duration : float
+        Length of the mission, s.
+    name : str
+        Label used in results and figures.
+
+    Numeric accessors accept a scalar t (returning shape (3,) or a float) or an array of n
+    times (returning (n, 3) or (n,)).
+    """
+
+    def __init__(self, func: Callable, duration: float, name: str = "custom") -> None:
+        if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration > 0):
+            raise ValueError(f"Trajectory.duration must be a finite number > 0 s, got {duration!r}")
+        self.func = func
+        self.duration = float(duration)
+        self.name = name
+        t = ca.SX.sym("t")
+        try:
+            out = func(t)
+        except Exception as exc:  # user code: report which function failed and why
+            raise ValueError(f"trajectory function {getattr(func, '__name__', func)!r} "
+                             f"raised {type(exc).__name__}: {exc}") from exc
+        if not isinstance(out, (tuple, list)) or len(out) != 3:
+            raise ValueError("trajectory function must return (x_d, y_d, z_d), got "
+                             f"{type(out).__name__} of length {len(out) if hasattr(out, '__len__') else '?'}")
+        try:
+            pos = ca.vertcat(*[ca.SX(o) for o in out])
+        except Exception as exc:
+            raise ValueError("trajectory function must return CasADi expressions or numbers: "
+                             f"{exc}") from exc
+        if pos.shape != (3, 1):
+            raise ValueError(f"trajectory function must return three scalars, got shape {pos.shape}")
+        vel = ca.jacobian(pos, t)
+        acc = ca.jacobian(vel, t)
+        theta_d, psi_d, U_d = path_angles(vel)
+        angles = ca.vertcat(theta_d, psi_d, U_d)
+        dangles = ca.jacobian(angles, t)
+        self._f = ca.Function(
+            "reference", [t], [pos, vel, acc, angles, dangles],
+            ["t"], ["position", "velocity", "acceleration", "angles", "angles_dot"])
+
+    def expr(self, t):
+        """Symbolic position η_1d(t) (3×1) for a CasADi time ``t``."""
+        return ca.vertcat(*[ca.SX(o) if not isinstance(o, (ca.SX, ca.MX)) else o
+                            for o in self.func(t)])
+
+    def _eval(self, t, index: int):
+        t_arr = np.asarray(t, dtype=float)
+        scalar = t_arr.ndim == 0
+        ts = t_arr.reshape(1, -1)
+        out = self._f.map(ts.shape[1])(ts)[index].full()
+        if out.shape[0] == 1:
+            out = out.ravel()
+            return float(out[0]) if scalar else out
+        return out[:, 0] if scalar else out.T
+
+    def position(self, t):
+        """η_1d(t): (3,) for scalar t, (n, 3) for n times."""
+        return self._eval(t, 0)
+
+    def velocity(self, t):
+        return self._eval(t, 1)
+
+    def acceleration(self, t):
+        return self._eval(t, 2)
+
+    def angles(self, t):
+        """[θ_d, ψ_d, U_d]: (3,) for scalar t, (n, 3) for n times (rad, rad, m/s)."""
+        return self._eval(t, 3)
+
+    def angles_dot(self, t):
+        """[θ̇_d, ψ̇_d, U̇_d], right-sided at joints."""
+        return self._eval(t, 4)
+
+    def theta_d(self, t):
+        a = self.angles(t)
+        return a[0] if np.ndim(a) == 1 else a[:, 0]
+
+    def psi_d(self, t):
+        a = self.angles(t)
+        return a[1] if np.ndim(a) == 1 else a[:, 1]
+
+    def U_d(self, t):
+        a = self.angles(t)
+        return a[2] if np.ndim(a) == 1 else a[:, 2]
+
+    def check(self, dt: float = 0.1, max_pitch_deg: float = MAX_PITCH_DEG,
+              min_speed: float = 1e-3) -> None:
+        """Sample the reference and raise ValueError if it is not trackable.
+
+        Checks finiteness, |θ_d| ≤ ``max_pitch_deg`` (Assumption 1) and U_d ≥ ``min_speed``
+        (ψ_d is undefined where the horizontal speed vanishes).
+        """
+        ts = np.arange(0.0, self.duration, dt)
+        pos = self.position(ts)
+        vel = self.velocity(ts)
+        if not np.all(np.isfinite(pos)) or not np.all(np.isfinite(vel)):
+            k = int(np.argmax(~np.all(np.isfinite(np.hstack([pos, vel])), axis=1)))
+            raise ValueError(f"trajectory {self.name!r} is not finite at t = {ts[k]:.2f} s")
+        horiz = np.hypot(vel[:, 0], vel[:, 1])
+        k = int(np.argmin(horiz))
+        if horiz[k] < min_speed:
+            raise ValueError(f"trajectory {self.name!r}: horizontal speed {horiz[k]:.3g} m/s at "
+                             f"t = {ts[k]:.2f} s is below {min_speed} m/s, so ψ_d is undefined; "
+                             "the path must keep moving horizontally")
+        pitch = np.degrees(np.abs(np.arctan2(-vel[:, 2], horiz)))
+        k = int(np.argmax(pitch))
+        if pitch[k] > max_pitch_deg:
+            raise ValueError(f"trajectory {self.name!r} needs |θ_d| = {pitch[k]:.1f}° at "
+                             f"t = {ts[k]:.2f} s, beyond the ±{max_pitch_deg:.0f}° of Assumption 1")
+
+
+def _combined(t):
+    """Eq. (33), with the piecewise labels put right (DESIGN.md): first block is x_d."""
+    c = 0.01 * ca.pi
+    breaks = [100, 200, 300, 400, 500, 600, 700, 800, 900]
+    x_d = piecewise(t, breaks, [
+        1.5 * t, 50 * ca.sin(c * (t - 100)) + 150, -1.5 * t + 450, -50 * ca.sin(c * (t - 300)),
+        1.5 * t - 600, 50 * ca.sin(c * (t - 500)) + 150, -1.5 * t + 1050,
+        -50 * ca.sin(c * (t - 700)), 1.5 * t - 1200, 50 * ca.sin(c * (t - 900)) + 150])
+    y_d = piecewise(t, breaks, [
+        0 * t, 50 * ca.cos(c * (t - 100)) - 50, -100 + 0 * t, 50 * ca.cos(c * (t - 300)) - 150,
+        -200 + 0 * t, 50 * ca.cos(c * (t - 500)) - 250, -300 + 0 * t,
+        50 * ca.cos(c * (t - 700)) - 350, -400 + 0 * t, 50 * ca.cos(c * (t - 900)) - 450])
+    return x_d, y_d, 15 + 0 * t
+
+
+def _helical(t):
+    """Eq. (36): helical dive, radius 50 m, 0.1 m/s descent."""
+    c = 0.01 * ca.pi
+    return 50 * ca.sin(c * t), -50 * ca.cos(c * t) + 50, 0.1 * t + 5
+
+
+def combined(duration: float = 1000.0) -> Trajectory:
+    """The lawn-mower ("combined") trajectory of Eq. 33 at z_d = 15 m."""
+    return Trajectory(_combined, duration, name="combined")
+
+
+def helical(duration: float = 1000.0) -> Trajectory:
+    """The helical dive of Eq. 36."""
+    return Trajectory(_helical, duration, name="helical")

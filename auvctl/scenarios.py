@@ -1,0 +1,159 @@
+"""The world a controller acts in: trajectory, disturbance, initial state, true parameters,
+the controller's belief and bounds, input limits, sample time and duration.
+
+Controllers hold their own gains; the kinematics gains are shared by every controller and
+so live here, with the bounds of Assumptions 1 and 3.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import disturbance as dist_mod
+from . import reference
+from .guidance import KinematicsGains
+from .params import AUVParams, Belief, make_belief
+
+PAPER_INITIAL = {
+    # Section 4.1 and 4.2: x, y, z (m); u(0) = 0.01 m/s, everything else 0.
+    "combined": (1.5, 1.0, 15.0),
+    "helical": (2.0, -2.0, 5.5),
+}
+
+
+@dataclass(frozen=True)
+class Limits:
+    """Input limits (Assumption 2) and the state bounds that are recorded (Assumptions 1, 3).
+
+    Not given by the paper, chosen here: τ1 ∈ [0, 800] N, |τ2|, |τ3| ≤ 200 N·m; u ∈ [0, 3] m/s,
+    |v|, |w| ≤ 1.5 m/s, |q|, |r| ≤ 0.5 rad/s (about 3× what the paper's manoeuvres need).
+    """
+
+    tau_max: tuple = (800.0, 200.0, 200.0)
+    pitch_max_deg: float = 30.0
+    u_max: float = 3.0
+    vw_max: float = 1.5
+    qr_max: float = 0.5
+
+    def __post_init__(self) -> None:
+        tm = tuple(self.tau_max)
+        if len(tm) != 3:
+            raise ValueError(f"Limits.tau_max needs 3 values (tau1, tau2, tau3), got {tm!r}")
+        for i, v in enumerate(tm):
+            _positive(f"Limits.tau_max[{i}]", v)
+        object.__setattr__(self, "tau_max", tuple(float(v) for v in tm))
+        for name in ("pitch_max_deg", "u_max", "vw_max", "qr_max"):
+            _positive(f"Limits.{name}", getattr(self, name))
+        if self.pitch_max_deg >= 90:
+            raise ValueError(f"Limits.pitch_max_deg must be < 90, got {self.pitch_max_deg!r}")
+
+
+def _positive(name: str, v) -> None:
+    if not (isinstance(v, (int, float, np.floating, np.integer)) and not isinstance(v, bool)
+            and math.isfinite(v) and v > 0):
+        raise ValueError(f"{name} must be a finite number > 0, got {v!r}")
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One tracking task.
+
+    Attributes
+    ----------
+    trajectory : reference.Trajectory
+    disturbance : disturbance.Disturbance
+    x0 : tuple of 10 floats
+        Initial state [x, y, z, θ, ψ, u, v, w, q, r] (m, rad, m/s, rad/s).
+    true_params : AUVParams
+        The plant.
+    belief : Belief
+        The controller's model and the bounds of Ω_θ.
+    dt, duration : float
+        Sample time and length of the run, s. Default dt = 0.01 s (chosen: 100 Hz is ample
+        for the vehicle's bandwidth and RK4 is accurate there).
+    """
+
+    trajectory: reference.Trajectory
+    disturbance: dist_mod.Disturbance
+    x0: tuple
+    true_params: AUVParams
+    belief: Belief
+    dt: float = 0.01
+    duration: float = 1000.0
+    limits: Limits = field(default_factory=Limits)
+    kinematics: KinematicsGains = field(default_factory=KinematicsGains)
+    name: str = "custom"
+
+    def __post_init__(self) -> None:
+        x0 = np.asarray(self.x0, dtype=float).ravel()
+        if x0.shape != (10,) or not np.all(np.isfinite(x0)):
+            raise ValueError(f"Scenario.x0 must be 10 finite numbers [x, y, z, theta, psi, u, v, "
+                             f"w, q, r], got {self.x0!r}")
+        object.__setattr__(self, "x0", tuple(float(v) for v in x0))
+        _positive("Scenario.dt", self.dt)
+        _positive("Scenario.duration", self.duration)
+        if self.dt > 0.1:
+            raise ValueError(f"Scenario.dt must be <= 0.1 s for the sampled-data laws, "
+                             f"got {self.dt!r}")
+        if self.duration < self.dt:
+            raise ValueError(f"Scenario.duration ({self.duration}) must be at least dt "
+                             f"({self.dt})")
+
+    @property
+    def n_steps(self) -> int:
+        return int(round(self.duration / self.dt))
+
+    @classmethod
+    def paper(cls, trajectory: str = "helical", disturbance=1, deviation: str = "paper",
+              seed: int | None = None, **overrides) -> Scenario:
+        """One of the paper's four cases (Section 4).
+
+        ``trajectory`` is "combined" (Eq. 33) or "helical" (Eq. 36); ``disturbance`` is
+        None/"none", 1, 2 or a callable f(t, nu, params); ``deviation`` is "paper", "none" or
+        "random" (with ``seed``). Keyword ``overrides`` replace Scenario fields.
+        """
+        if trajectory not in PAPER_INITIAL:
+            raise ValueError(f"trajectory must be 'combined' or 'helical', got {trajectory!r}")
+        duration = overrides.pop("duration", 1000.0)
+        traj = reference.combined(duration) if trajectory == "combined" else reference.helical(duration)
+        true = overrides.pop("true_params", AUVParams.nominal())
+        belief = overrides.pop("belief", None) or make_belief(true, deviation, seed)
+        x, y, z = PAPER_INITIAL[trajectory]
+        x0 = overrides.pop("x0", (x, y, z, 0.0, 0.0, 0.01, 0.0, 0.0, 0.0, 0.0))
+        d = dist_mod.resolve(disturbance)
+        name = overrides.pop("name", f"{trajectory}-d{d.name}")
+        return cls(trajectory=traj, disturbance=d, x0=x0, true_params=true, belief=belief,
+                   duration=duration, name=name, **overrides)
+
+    @classmethod
+    def for_trajectory(cls, trajectory: reference.Trajectory, disturbance=None,
+                       deviation: str = "paper", seed: int | None = None,
+                       initial=None, true_params: AUVParams | None = None, **kw) -> Scenario:
+        """A user trajectory. The run starts with θ(0) = θ_d(0), ψ(0) = ψ_d(0), u = 0.01 m/s,
+        at ``initial`` (x, y, z) or, without it, at the first reference point."""
+        true = true_params or AUVParams.nominal()
+        th_d, psi_d, _ = trajectory.angles(0.0)
+        pos = trajectory.position(0.0) if initial is None else np.asarray(initial, dtype=float)
+        if pos.shape != (3,):
+            raise ValueError(f"initial position must be 3 numbers x,y,z, got {initial!r}")
+        x0 = (*pos, th_d, psi_d, 0.01, 0.0, 0.0, 0.0, 0.0)
+        return cls(trajectory=trajectory, disturbance=dist_mod.resolve(disturbance), x0=x0,
+                   true_params=true, belief=make_belief(true, deviation, seed),
+                   duration=trajectory.duration, name=kw.pop("name", trajectory.name), **kw)
+
+    def replace(self, **changes) -> Scenario:
+        return dataclasses.replace(self, **changes)
+
+    def to_dict(self) -> dict:
+        return {
+            "name": self.name, "trajectory": self.trajectory.name,
+            "disturbance": self.disturbance.name, "disturbance_phase": list(self.disturbance.phase),
+            "x0": list(self.x0), "true_params": self.true_params.to_dict(),
+            "belief": self.belief.to_dict(), "dt": self.dt, "duration": self.duration,
+            "limits": dataclasses.asdict(self.limits),
+            "kinematics": self.kinematics.to_dict(),
+        }

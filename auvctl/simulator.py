@@ -1,0 +1,280 @@
+"""The shared closed loop as one CasADi step Function, run over the horizon in chunks.
+
+One step (a sample of dt):
+
+1. reference, Serret–Frenet errors and the kinematics law (Eqs. 5, 11, 13) at (t_k, x_k);
+2. the dynamics law's τ from its explicit state, then input saturation (Assumption 2):
+   0 ≤ τ1 ≤ τ1max, |τ2| ≤ τ2max, |τ3| ≤ τ3max;
+3. the controller state advanced one explicit step and clamped into its sets;
+4. the plant (true parameters and disturbance) integrated by RK4 with τ held.
+
+The carried vector is z = [x (10), τ_prev (3), controller state]. What varies between runs
+of one scenario family — true parameters, belief, bounds, disturbance phases — is a numeric
+input (``world``), not a rebuild. Chunks of ``CHUNK`` steps run through ``mapaccum``; Python
+only moves preallocated blocks between chunks.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from . import controllers as ctrl_mod
+from . import model
+from .controllers.base import LawContext
+from .guidance import kinematics_law
+from .metrics import Metrics, compute
+from .params import FIELDS, ParamSymbols, lumped
+from .scenarios import Scenario
+
+CHUNK = 1000
+N_ILC = 9
+N_THETA = 14
+LOG_FIXED = ("x", "y", "z", "theta", "psi", "u", "v", "w", "q", "r",
+             "tau1", "tau2", "tau3", "x_e", "y_e", "z_e", "theta_e", "psi_e",
+             "u_d", "q_d", "r_d")
+
+
+class SimulationError(RuntimeError):
+    """A run stopped: non-finite numbers, or a bound violated in strict mode."""
+
+
+@dataclass(frozen=True)
+class SimResult:
+    """One trial of one controller on one scenario.
+
+    Attributes
+    ----------
+    t : (n,) sample times, s
+    state : (n, 10) plant state at each sample [x, y, z, θ, ψ, u, v, w, q, r]
+    tau : (n, 3) applied (saturated) inputs
+    errors : (n, 5) [x_e, y_e, z_e (m), θ_e, ψ_e (rad)] against the original reference
+    nu_d : (n, 3) kinematics-law output [u_d, q_d, r_d]
+    internals : dict of (n, k) controller internals (e.g. θ̂_i, d̂_c for DIARC)
+    metrics : Metrics (t ≥ 100 s, or the scenario's t_start)
+    violations : dict per bound: count of samples and first time (s), or None
+    """
+
+    controller: str
+    scenario: dict
+    t: np.ndarray
+    state: np.ndarray
+    tau: np.ndarray
+    errors: np.ndarray
+    nu_d: np.ndarray
+    internals: dict
+    metrics: Metrics | None
+    violations: dict
+    iteration: int = 0
+    info: dict = field(default_factory=dict)
+
+    def saturation_fraction(self, limits) -> list:
+        """Fraction of samples at which each input sits on a limit."""
+        tm = limits.tau_max
+        return [float(np.mean((self.tau[:, 0] <= 0) | (self.tau[:, 0] >= tm[0]))),
+                float(np.mean(np.abs(self.tau[:, 1]) >= tm[1])),
+                float(np.mean(np.abs(self.tau[:, 2]) >= tm[2]))]
+
+
+def world_vector(scenario: Scenario) -> np.ndarray:
+    """The numeric ``world`` input: true params, belief, θ bounds, disturbance phases."""
+    mins, maxs = scenario.belief.theta_bounds()
+    return np.concatenate([scenario.true_params.to_vector(), scenario.belief.params.to_vector(),
+                           np.concatenate(mins), np.concatenate(maxs),
+                           np.asarray(scenario.disturbance.phase, dtype=float)])
+
+
+def _split(vec, sizes):
+    out, a = [], 0
+    for n in sizes:
+        out.append(vec[a:a + n])
+        a += n
+    return out
+
+
+def build_step(scenario: Scenario, law) -> ca.Function:
+    """The closed-loop step ``(z, t, ilc, world) -> (z_next, log)`` as an SX Function."""
+    nc = law.state_size()
+    n_phase = len(scenario.disturbance.phase)
+    nz = model.NX + model.NU + nc
+    z = ca.SX.sym("z", nz)
+    t = ca.SX.sym("t")
+    ilc = ca.SX.sym("ilc", N_ILC)
+    world = ca.SX.sym("world", 2 * len(FIELDS) + 2 * N_THETA + n_phase)
+    x, tau_prev, c = z[0:10], z[10:13], z[13:]
+    pv_true, pv_bel, lo, hi, phase = _split(world, (16, 16, N_THETA, N_THETA, n_phase))
+    p_true, p_bel = ParamSymbols(pv_true), ParamSymbols(pv_bel)
+
+    kin = kinematics_law(t, x, ilc, p_bel, tau_prev, scenario.trajectory, scenario.kinematics)
+    nu_d = kin["nu_d"]
+    e = ca.vertcat(x[5] - nu_d[0], x[8] - nu_d[1], x[9] - nu_d[2])   # Eq. 18
+    phi = model.regressors(x, kin["nu_d_dot"])
+    ctx = LawContext(t=t, state=x, e=e, nu_d=nu_d, nu_d_dot=kin["nu_d_dot"], phi=phi,
+                     theta_belief=tuple(ca.vertcat(*th) for th in lumped(p_bel)),
+                     theta_lo=tuple(_split(lo, (5, 5, 4))),
+                     theta_hi=tuple(_split(hi, (5, 5, 4))), dt=scenario.dt)
+    tau_cmd = law.control(ctx, c)
+    tm = scenario.limits.tau_max
+    tau = ca.vertcat(ca.fmin(ca.fmax(tau_cmd[0], 0), tm[0]),          # Assumption 2
+                     ca.fmin(ca.fmax(tau_cmd[1], -tm[1]), tm[1]),
+                     ca.fmin(ca.fmax(tau_cmd[2], -tm[2]), tm[2]))
+    c_next = law.update(ctx, c, tau)
+
+    def plant(tt, xx):
+        d = scenario.disturbance.expr(tt, xx[5:10], p_true, phase)
+        return model.rhs(xx, tau, d, p_true)
+
+    x_next = model.rk4(plant, x, scenario.dt, t)
+    err = ca.vertcat(kin["eta1e"], kin["theta_e"], kin["psi_e"])
+    log = ca.vertcat(x, tau, err, nu_d, law.log(c))
+    return ca.Function("closed_loop_step", [z, t, ilc, world],
+                       [ca.vertcat(x_next, tau, c_next), log],
+                       ["z", "t", "ilc", "world"], ["z_next", "log"])
+
+
+def build_chunk(step: ca.Function, n: int) -> ca.Function:
+    """``n`` steps through mapaccum, with ``world`` shared by every step."""
+    acc = step.mapaccum("acc", n, [0], [0])
+    z = ca.MX.sym("z", step.size1_in(0))
+    t = ca.MX.sym("t", 1, n)
+    ilc = ca.MX.sym("ilc", N_ILC, n)
+    world = ca.MX.sym("world", step.size1_in(3))
+    Z, Y = acc(z, t, ilc, ca.repmat(world, 1, n))
+    return ca.Function(f"chunk{n}", [z, t, ilc, world], [Z[:, -1], Y],
+                       ["z", "t", "ilc", "world"], ["z_end", "log"])
+
+
+class Loop:
+    """A compiled-once closed loop for one (scenario structure, controller) pair."""
+
+    def __init__(self, scenario: Scenario, law) -> None:
+        self.law = law
+        t0 = time.perf_counter()
+        self.step = build_step(scenario, law)
+        self._chunks: dict[int, ca.Function] = {}
+        self.build_time = time.perf_counter() - t0
+        self.path = "casadi-vm"
+
+    def chunk(self, n: int) -> ca.Function:
+        if n not in self._chunks:
+            self._chunks[n] = build_chunk(self.step, n)
+        return self._chunks[n]
+
+    def run(self, scenario: Scenario, ilc: np.ndarray | None = None, progress=None):
+        """Integrate the whole horizon; returns (t, log) with log of shape (n, n_log)."""
+        n = scenario.n_steps
+        dt = scenario.dt
+        if ilc is None:
+            ilc = np.zeros((n, N_ILC))
+        ilc = np.asarray(ilc, dtype=float)
+        if ilc.shape != (n, N_ILC):
+            raise ValueError(f"ilc input must have shape ({n}, {N_ILC}), got {ilc.shape}")
+        world = world_vector(scenario)
+        z = np.concatenate([np.asarray(scenario.x0), np.zeros(3),
+                            self.law.initial_state(scenario.belief)])
+        t = np.arange(n) * dt
+        n_log = self.step.size1_out(1)
+        log = np.empty((n, n_log))
+        k = 0
+        while k < n:
+            m = min(CHUNK, n - k)
+            z_dm, y = self.chunk(m)(z, t[k:k + m].reshape(1, -1), ilc[k:k + m].T, world)
+            block = y.full().T
+            log[k:k + m] = block
+            z = z_dm.full().ravel()
+            bad = ~np.isfinite(block).all(axis=1)
+            if bad.any() or not np.isfinite(z).all():
+                j = int(np.argmax(bad)) if bad.any() else m - 1
+                _raise_nonfinite(t[k + j], log[max(k + j - 1, 0)])
+            k += m
+            if progress is not None:
+                progress(k, n)
+        return t, log
+
+
+_LOOPS: dict = {}
+
+
+def _loop_for(scenario: Scenario, law) -> Loop:
+    key = (id(scenario.trajectory.func), scenario.trajectory.name, id(scenario.disturbance.func),
+           len(scenario.disturbance.phase), repr(law.to_dict()), type(law).__name__,
+           repr(scenario.kinematics), scenario.dt, scenario.limits.tau_max)
+    if key not in _LOOPS:
+        _LOOPS[key] = Loop(scenario, law)
+    return _LOOPS[key]
+
+
+def _raise_nonfinite(t: float, last_log: np.ndarray) -> None:
+    state = ", ".join(f"{n}={v:.4g}" for n, v in zip(model.STATE_NAMES, last_log[:10]))
+    raise SimulationError(
+        f"non-finite value at t = {t:.2f} s; last finite state: {state}. Likely cause: the "
+        "vehicle left the region where the laws are defined (|θ| → 90°, or speed → 0 so "
+        "ψ_d/α/β are undefined), typically from gains too large for dt or a disturbance "
+        "beyond the input limits")
+
+
+def violations(t: np.ndarray, state: np.ndarray, limits) -> dict:
+    """Samples beyond the pitch bound (Assumption 1) and velocity bounds (Assumption 3)."""
+    checks = {
+        "pitch": np.abs(np.degrees(state[:, 3])) > limits.pitch_max_deg,
+        "u": (state[:, 5] < 0) | (state[:, 5] > limits.u_max),
+        "v": np.abs(state[:, 6]) > limits.vw_max,
+        "w": np.abs(state[:, 7]) > limits.vw_max,
+        "q": np.abs(state[:, 8]) > limits.qr_max,
+        "r": np.abs(state[:, 9]) > limits.qr_max,
+    }
+    out = {}
+    for name, mask in checks.items():
+        count = int(mask.sum())
+        out[name] = {"count": count, "first_t": float(t[np.argmax(mask)]) if count else None}
+    return out
+
+
+def simulate(scenario: Scenario, controller="ismc", ilc: np.ndarray | None = None,
+             strict: bool = False, progress=None, iteration: int = 0,
+             t_start: float = 100.0) -> SimResult:
+    """Run one trial of ``controller`` on ``scenario``.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    controller : str or DynamicsLaw
+        ``"ismc"``, ``"diarc"`` or a configured controller object.
+    ilc : (n, 9) array, optional
+        Held per-sample ILC inputs [η_ILC, η̇_ILC, η̈_ILC] in {F}; zeros when omitted.
+    strict : bool
+        Raise :class:`SimulationError` on a pitch or velocity bound violation instead of
+        recording it.
+    progress : callable(done, total), optional
+        Called after each chunk.
+
+    Returns
+    -------
+    SimResult
+    """
+    if not isinstance(scenario, Scenario):
+        raise ValueError(f"scenario must be a Scenario, got {type(scenario).__name__}")
+    law = ctrl_mod.make(controller)
+    t0 = time.perf_counter()
+    loop = _loop_for(scenario, law)
+    t_built = time.perf_counter()
+    t, log = loop.run(scenario, ilc, progress)
+    wall = time.perf_counter() - t_built
+    state = log[:, 0:10]
+    viol = violations(t, state, scenario.limits)
+    if strict:
+        for name, v in viol.items():
+            if v["count"]:
+                raise SimulationError(f"bound on {name} violated first at t = {v['first_t']:.2f} s "
+                                      f"({v['count']} samples); strict mode stops the run")
+    errors = log[:, 13:18]
+    metrics = compute(t, errors, t_start) if t[-1] >= t_start else None
+    return SimResult(
+        controller=law.name, scenario=scenario.to_dict(), t=t, state=state, tau=log[:, 10:13],
+        errors=errors, nu_d=log[:, 18:21], internals=law.unpack(log[:, 21:]), metrics=metrics,
+        violations=viol, iteration=iteration,
+        info={"path": loop.path, "build_s": t_built - t0, "run_s": wall,
+              "controller": law.to_dict()})
