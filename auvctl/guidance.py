@@ -5,9 +5,16 @@ inputs (η_ILC, η̇_ILC, η̈_ILC in the path frame {F}) and the controller's b
 
 The algebraic loop (DESIGN.md): q_d needs α̇ and r_d needs β̇, both functions of ν̇; q̇_d, ṙ_d
 need α̈, β̈. We take every time derivative as a Lie derivative along the *belief* flow —
-Eq. 1 exactly, Eq. 2 with the belief parameters, D = 0 and the previous sample's τ held (so
+Eq. 1 exactly, Eq. 2 with the controller's model, D = 0 and the previous sample's τ held (so
 d/dt τ = 0) — plus ∂/∂t of the reference and the ILC inputs' own derivatives. The
 Serret–Frenet error rates are therefore those of Eq. 5 along Eq. 1, not Eq. 10's approximation.
+
+"The controller's model" for the actuated channels is the one its dynamics law compensates
+with (DIARC: the current θ̂). This matters: ṙ_d contains −β̈ ≈ (m11/m22)·ṙ, so the
+model-compensation term Θ̂·ṙ_d feeds back the previous τ with gain
+≈ (Θ̂/Θ_flow)·(m11/m22). With a fixed flow model and an estimate Θ̂ that has grown toward
+the true inertia, that gain exceeds 1 and the one-sample loop diverges into bang-bang
+saturation; with the same model on both sides it is m11/m22 ≈ 0.81 < 1.
 """
 
 from __future__ import annotations
@@ -25,14 +32,15 @@ class KinematicsGains:
     """Gains of the kinematics law (Eq. 11) and FFC-LOS guidance (Eq. 13), shared by all laws.
 
     Not given by the paper. Frozen by the tuning protocol in ``examples/tune_kinematics.py``
-    (a straight leg with a depth step and a turn, not one of the paper's cases); see README.
+    (a straight leg with a depth step and a turn, not one of the paper's cases; the grid's
+    best sum of ISMC and DIARC total MAE), before any paper case was scored; see README.
     """
 
-    k1: float = 0.5      # along-track gain, 1/s
-    k2: float = 1.0      # pitch-error gain, 1/s
-    k3: float = 1.0      # yaw-error gain, 1/s
-    delta_y: float = 5.0   # lateral look-ahead Δ_y, m
-    delta_z: float = 5.0   # vertical look-ahead Δ_z, m
+    k1: float = 4.0        # along-track gain, 1/s
+    k2: float = 8.0        # pitch-error gain, 1/s
+    k3: float = 8.0        # yaw-error gain, 1/s
+    delta_y: float = 1.0   # lateral look-ahead Δ_y, m
+    delta_z: float = 1.0   # vertical look-ahead Δ_z, m
 
     def __post_init__(self) -> None:
         for name, value in asdict(self).items():
@@ -109,7 +117,8 @@ class LieDerivative:
         return ca.jtimes(expr, self.z, self.zdot)
 
 
-def kinematics_law(t, state, ilc, belief_p, tau_prev, trajectory, gains: KinematicsGains):
+def kinematics_law(t, state, ilc, belief_p, tau_prev, trajectory, gains: KinematicsGains,
+                   model_theta=None):
     """The kinematics law of Eq. 11 with FFC-LOS (Eq. 13), and ν̇_d for the dynamics law.
 
     Parameters
@@ -122,6 +131,9 @@ def kinematics_law(t, state, ilc, belief_p, tau_prev, trajectory, gains: Kinemat
         The controller's belief (used only for the accelerations of the algebraic loop).
     tau_prev : SX (3×1)
         τ applied over the previous sample.
+    model_theta : tuple of SX, optional
+        Lumped parameters (θ1, θ2, θ3) of the dynamics law's own model for the actuated
+        channels of the flow (DIARC: its current θ̂); the belief's when omitted.
 
     Returns
     -------
@@ -137,7 +149,7 @@ def kinematics_law(t, state, ilc, belief_p, tau_prev, trajectory, gains: Kinemat
     theta_los = ca.atan(ze / gains.delta_z)    # Eq. 13
     psi_los = ca.atan(-ye / gains.delta_y)     # Eq. 13
 
-    flow = model.rhs(state, tau_prev, ca.DM.zeros(5), belief_p)
+    flow = model.rhs(state, tau_prev, ca.DM.zeros(5), belief_p, model_theta)
     L = LieDerivative(t, state, ilc, flow)
 
     u_d = (-k1 * xe + U_d) * ca.cos(alpha) * ca.cos(beta) / (ca.cos(theta_e) * ca.cos(psi_e))

@@ -46,10 +46,14 @@ def channel_forces(state, theta1, theta2, theta3):
     return f1, f2, f3
 
 
-def accelerations(state, tau, dist, p):
-    """Eq. (2) solved for ν̇ = [u̇, v̇, ẇ, q̇, ṙ]; ``p`` is AUVParams or ParamSymbols."""
+def accelerations(state, tau, dist, p, theta=None):
+    """Eq. (2) solved for ν̇ = [u̇, v̇, ẇ, q̇, ṙ]; ``p`` is AUVParams or ParamSymbols.
+
+    ``theta`` = (θ1, θ2, θ3) replaces the lumped parameters of the actuated channels (a
+    controller's current estimates); the unactuated sway and heave always use ``p``.
+    """
     u, v, w, q, r = (state[i] for i in range(5, 10))
-    t1, t2, t3 = lumped(p)
+    t1, t2, t3 = lumped(p) if theta is None else theta
     f1, f2, f3 = channel_forces(state, t1, t2, t3)
     fv = -p.m11 * u * r - p.Yv * v - p.Yvv * v * ca.fabs(v)   # Eq. 2, sway (unactuated)
     fw = p.m11 * u * q - p.Zw * w - p.Zww * w * ca.fabs(w)    # Eq. 2, heave (unactuated)
@@ -62,9 +66,9 @@ def accelerations(state, tau, dist, p):
     )
 
 
-def rhs(state, tau, dist, p):
-    """Full state derivative [Eq. 1; Eq. 2]."""
-    return ca.vertcat(kinematics(state), accelerations(state, tau, dist, p))
+def rhs(state, tau, dist, p, theta=None):
+    """Full state derivative [Eq. 1; Eq. 2] (``theta`` as in :func:`accelerations`)."""
+    return ca.vertcat(kinematics(state), accelerations(state, tau, dist, p, theta))
 
 
 def regressors(state, nu_d_dot, theta_syms=None):

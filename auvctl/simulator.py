@@ -108,12 +108,14 @@ def build_step(scenario: Scenario, law) -> ca.Function:
     pv_true, pv_bel, lo, hi, phase = _split(world, (16, 16, N_THETA, N_THETA, n_phase))
     p_true, p_bel = ParamSymbols(pv_true), ParamSymbols(pv_bel)
 
-    kin = kinematics_law(t, x, ilc, p_bel, tau_prev, scenario.trajectory, scenario.kinematics)
+    theta_belief = tuple(ca.vertcat(*th) for th in lumped(p_bel))
+    kin = kinematics_law(t, x, ilc, p_bel, tau_prev, scenario.trajectory, scenario.kinematics,
+                         model_theta=law.model_theta(c, theta_belief))
     nu_d = kin["nu_d"]
     e = ca.vertcat(x[5] - nu_d[0], x[8] - nu_d[1], x[9] - nu_d[2])   # Eq. 18
     phi = model.regressors(x, kin["nu_d_dot"])
     ctx = LawContext(t=t, state=x, e=e, nu_d=nu_d, nu_d_dot=kin["nu_d_dot"], phi=phi,
-                     theta_belief=tuple(ca.vertcat(*th) for th in lumped(p_bel)),
+                     theta_belief=theta_belief,
                      theta_lo=tuple(_split(lo, (5, 5, 4))),
                      theta_hi=tuple(_split(hi, (5, 5, 4))), dt=scenario.dt)
     tau_cmd = law.control(ctx, c)
@@ -148,45 +150,115 @@ def build_chunk(step: ca.Function, n: int) -> ca.Function:
 
 
 class Loop:
-    """A compiled-once closed loop for one (scenario structure, controller) pair."""
+    """A compiled-once closed loop for one (scenario structure, controller) pair.
 
-    def __init__(self, scenario: Scenario, law) -> None:
+    Parameters
+    ----------
+    scenario : Scenario
+        Fixes the structure baked into the step: trajectory function, disturbance model,
+        kinematics gains, dt and input limits. Parameters, belief, bounds, disturbance
+        phases and the initial state stay numeric inputs, so one Loop serves all of them.
+    law : DynamicsLaw
+    compile : {"auto", "compiled", "vm"}
+        ``"auto"`` (default): the ``CHUNK``-step chunk is generated as C, compiled and cached
+        on disk (:mod:`auvctl.compiled`) if a C compiler works, else CasADi's VM is used with a
+        one-line warning. ``"compiled"``: as auto but a failed compile raises
+        :class:`auvctl.compiled.CompileError`. ``"vm"``: CasADi's virtual machine only.
+
+    Notes
+    -----
+    A horizon that is not a multiple of ``CHUNK`` ends in a partial chunk. On the compiled
+    path it runs through the same compiled ``CHUNK``-step function on padded inputs (time
+    continuing at dt, zero ILC input) and the padded samples are discarded: sample k of a
+    chunk depends only on samples before it, so the kept samples are exactly those of a
+    shorter chunk, and one compiled function serves every horizon. On the VM path a chunk of
+    the remaining length is built (cheap on the VM).
+
+    Attributes
+    ----------
+    path : str
+        ``"compiled"`` or ``"casadi-vm"``.
+    compile_info : dict
+        :func:`auvctl.compiled.compile_function`'s ``path_info`` (``{"path": "casadi-vm"}``
+        when compiling was not asked for).
+    """
+
+    PATHS = ("auto", "compiled", "vm")
+
+    def __init__(self, scenario: Scenario, law, compile: str = "auto") -> None:
+        if compile not in self.PATHS:
+            raise ValueError(f"Loop compile/path must be one of {self.PATHS}, got {compile!r}")
         self.law = law
         t0 = time.perf_counter()
         self.step = build_step(scenario, law)
         self._chunks: dict[int, ca.Function] = {}
         self.build_time = time.perf_counter() - t0
         self.path = "casadi-vm"
+        self.compile_info: dict = {"path": "casadi-vm", "requested": compile}
+        self._compiled: ca.Function | None = None
+        if compile != "vm":
+            from .compiled import compile_function
+            fn, info = compile_function(self.chunk(CHUNK), strict=compile == "compiled")
+            self.compile_info = {**info, "requested": compile}
+            if info["path"] == "compiled":
+                self._compiled = fn
+                self.path = "compiled"
 
     def chunk(self, n: int) -> ca.Function:
+        """The VM chunk of ``n`` steps (built once per n)."""
         if n not in self._chunks:
             self._chunks[n] = build_chunk(self.step, n)
         return self._chunks[n]
 
     def run(self, scenario: Scenario, ilc: np.ndarray | None = None, progress=None):
         """Integrate the whole horizon; returns (t, log) with log of shape (n, n_log)."""
+        from .compiled import BufferedFunction
         n = scenario.n_steps
         dt = scenario.dt
         if ilc is None:
             ilc = np.zeros((n, N_ILC))
-        ilc = np.asarray(ilc, dtype=float)
+        ilc = np.ascontiguousarray(ilc, dtype=float)
         if ilc.shape != (n, N_ILC):
             raise ValueError(f"ilc input must have shape ({n}, {N_ILC}), got {ilc.shape}")
-        world = world_vector(scenario)
+        world = np.ascontiguousarray(world_vector(scenario), dtype=float)
         z = np.concatenate([np.asarray(scenario.x0), np.zeros(3),
                             self.law.initial_state(scenario.belief)])
         t = np.arange(n) * dt
         n_log = self.step.size1_out(1)
         log = np.empty((n, n_log))
+        # Buffers bind numpy memory to the chunk's inputs and outputs: the (n_log × m) log
+        # block in column-major order is exactly rows k..k+m of the row-major (n, n_log) log,
+        # so results land in place; ilc rows likewise. One set per run (thread-safe).
+        calls: dict[int, BufferedFunction] = {}
+        z_end = np.empty_like(z)
+        pad = None
         k = 0
         while k < n:
             m = min(CHUNK, n - k)
-            z_dm, y = self.chunk(m)(z, t[k:k + m].reshape(1, -1), ilc[k:k + m].T, world)
-            block = y.full().T
-            log[k:k + m] = block
-            z = z_dm.full().ravel()
+            if self._compiled is not None:
+                if 0 not in calls:
+                    calls[0] = BufferedFunction(self._compiled)
+                if m == CHUNK:
+                    calls[0]((z, t[k:k + m], ilc[k:k + m], world), (z_end, log[k:k + m]))
+                else:                      # padded last chunk (see class notes)
+                    if pad is None:
+                        pad = (np.empty(CHUNK), np.zeros((CHUNK, N_ILC)), np.empty((CHUNK, n_log)))
+                    t_pad, ilc_pad, log_pad = pad
+                    t_pad[:] = (k + np.arange(CHUNK)) * dt
+                    t_pad[:m] = t[k:k + m]
+                    ilc_pad[:m] = ilc[k:k + m]
+                    calls[0]((z, t_pad, ilc_pad, world), (z_end, log_pad))
+                    log[k:k + m] = log_pad[:m]
+            else:
+                if m not in calls:
+                    calls[m] = BufferedFunction(self.chunk(m))
+                calls[m]((z, t[k:k + m], ilc[k:k + m], world), (z_end, log[k:k + m]))
+            block = log[k:k + m]
+            z, z_end = z_end, z
             bad = ~np.isfinite(block).all(axis=1)
-            if bad.any() or not np.isfinite(z).all():
+            # after a padded chunk z is past the horizon: only the kept samples are checked
+            z_checked = m == CHUNK or self._compiled is None
+            if bad.any() or (z_checked and not np.isfinite(z).all()):
                 j = int(np.argmax(bad)) if bad.any() else m - 1
                 _raise_nonfinite(t[k + j], log[max(k + j - 1, 0)])
             k += m
@@ -198,12 +270,12 @@ class Loop:
 _LOOPS: dict = {}
 
 
-def _loop_for(scenario: Scenario, law) -> Loop:
+def _loop_for(scenario: Scenario, law, path: str = "auto") -> Loop:
     key = (id(scenario.trajectory.func), scenario.trajectory.name, id(scenario.disturbance.func),
            len(scenario.disturbance.phase), repr(law.to_dict()), type(law).__name__,
-           repr(scenario.kinematics), scenario.dt, scenario.limits.tau_max)
+           repr(scenario.kinematics), scenario.dt, scenario.limits.tau_max, path)
     if key not in _LOOPS:
-        _LOOPS[key] = Loop(scenario, law)
+        _LOOPS[key] = Loop(scenario, law, compile=path)
     return _LOOPS[key]
 
 
@@ -235,7 +307,7 @@ def violations(t: np.ndarray, state: np.ndarray, limits) -> dict:
 
 def simulate(scenario: Scenario, controller="ismc", ilc: np.ndarray | None = None,
              strict: bool = False, progress=None, iteration: int = 0,
-             t_start: float = 100.0) -> SimResult:
+             t_start: float = 100.0, path: str = "auto") -> SimResult:
     """Run one trial of ``controller`` on ``scenario``.
 
     Parameters
@@ -250,16 +322,23 @@ def simulate(scenario: Scenario, controller="ismc", ilc: np.ndarray | None = Non
         recording it.
     progress : callable(done, total), optional
         Called after each chunk.
+    path : {"auto", "compiled", "vm"}
+        Evaluation path: ``"auto"`` compiles the loop to C (cached on disk) when a C compiler
+        works and falls back to CasADi's VM with a warning otherwise; ``"compiled"`` raises
+        if compiling fails; ``"vm"`` never compiles. ``info["path"]`` records the path taken
+        and ``info["compile"]`` the compiler, flags, library and compile time.
 
     Returns
     -------
     SimResult
     """
+    if path not in Loop.PATHS:
+        raise ValueError(f"path must be one of {Loop.PATHS}, got {path!r}")
     if not isinstance(scenario, Scenario):
         raise ValueError(f"scenario must be a Scenario, got {type(scenario).__name__}")
     law = ctrl_mod.make(controller)
     t0 = time.perf_counter()
-    loop = _loop_for(scenario, law)
+    loop = _loop_for(scenario, law, path)
     t_built = time.perf_counter()
     t, log = loop.run(scenario, ilc, progress)
     wall = time.perf_counter() - t_built
@@ -277,4 +356,4 @@ def simulate(scenario: Scenario, controller="ismc", ilc: np.ndarray | None = Non
         errors=errors, nu_d=log[:, 18:21], internals=law.unpack(log[:, 21:]), metrics=metrics,
         violations=viol, iteration=iteration,
         info={"path": loop.path, "build_s": t_built - t0, "run_s": wall,
-              "controller": law.to_dict()})
+              "controller": law.to_dict(), "compile": dict(loop.compile_info)})

@@ -84,6 +84,11 @@ class DynamicsLaw:
     def initial_state(self, belief) -> np.ndarray:
         raise NotImplementedError
 
+    def model_theta(self, c, theta_belief):
+        """Lumped (θ1, θ2, θ3) of the model this law compensates with; used for the belief
+        flow of the algebraic loop (see auvctl.guidance). Default: the fixed belief."""
+        return theta_belief
+
     def control(self, ctx: LawContext, c):
         """Commanded τ (3×1) before saturation."""
         raise NotImplementedError

@@ -111,6 +111,10 @@ class DIARC(DynamicsLaw):
         a, b = BLOCKS[name]
         return c[a:b]
 
+    def model_theta(self, c, theta_belief):
+        """DIARC compensates with θ̂, so its belief flow uses θ̂ too."""
+        return tuple(self._get(c, f"theta{i}") for i in range(3))
+
     def control(self, ctx: LawContext, c):
         g = self.gains
         d_hat = self._get(c, "d_hat")

@@ -1,0 +1,669 @@
+"""Monte Carlo comparison of controllers over random beliefs, disturbance phases and starts.
+
+Sample ``i`` of a study with seed ``S`` draws, from ``numpy.random.default_rng([S, i])`` and in
+this order:
+
+1. an integer seed for :func:`auvctl.params.make_belief` in ``"random"`` mode: every deviated
+   parameter of the controller's belief is off by an independent uniform δ within ±10 %
+   (m11, m22, m33) or ±30 % (m55, m66, hydrodynamic coefficients);
+2. an initial-position offset, uniform in ±1 m on each of x, y, z, added to the base x0;
+3. the disturbance phases, uniform in [0, 2π), one per phase the disturbance model takes
+   (none for the disturbance-free case).
+
+The draws depend only on (S, i), so a study gives the same numbers on 1, 2 or 64 workers and
+on Dask. Every controller runs on the same sample. A run that stops with non-finite numbers
+counts as a failure with total MAE = total MSE = +inf (it loses every comparison), and is
+listed in ``failures``.
+
+Parallelism: local worker processes (``workers=K``) or a Dask cluster
+(``scheduler="tcp://HOST:PORT"``, needs ``pip install "dask[distributed]"``). The base
+scenario is sent to the workers pickled: the paper's trajectories and disturbances are module
+functions and pickle by reference; a user trajectory or disturbance must be a module-level
+function (or picklable by ``cloudpickle``, which ships with Dask), otherwise use
+``workers=1``. Each worker builds its closed loops once and loads the compiled C from the disk
+cache (:mod:`auvctl.compiled`), which the parent fills first, compiling the controllers'
+loops concurrently.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import hashlib
+import io
+import json
+import math
+import os
+import pickle
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .metrics import AXES, T_START
+from .params import make_belief
+from .scenarios import Scenario
+
+__all__ = ["MonteCarloResult", "run_montecarlo", "sample_draws", "sample_scenario",
+           "plot_box", "register"]
+
+PATHS = ("auto", "compiled", "vm")
+
+
+# --------------------------------------------------------------------------- samples
+
+def sample_draws(seed: int, i: int, n_phase: int) -> dict:
+    """The random draws of sample ``i`` (see the module docstring)."""
+    rng = np.random.default_rng([seed, i])
+    belief_seed = int(rng.integers(0, 2**63 - 1))
+    offset = rng.uniform(-1.0, 1.0, 3)
+    phase = rng.uniform(0.0, 2 * math.pi, n_phase) if n_phase else np.zeros(0)
+    return {"sample": i, "belief_seed": belief_seed, "offset": tuple(float(v) for v in offset),
+            "phase": tuple(float(v) for v in phase)}
+
+
+def sample_scenario(base: Scenario, draws: dict) -> Scenario:
+    """``base`` with the sample's belief, initial offset and disturbance phases."""
+    belief = make_belief(base.true_params, "random", seed=draws["belief_seed"])
+    x0 = list(base.x0)
+    for k in range(3):
+        x0[k] += draws["offset"][k]
+    dist = base.disturbance
+    if len(dist.phase):
+        dist = dist.with_phase(draws["phase"])
+    return base.replace(belief=belief, x0=tuple(x0), disturbance=dist,
+                        name=f"{base.name}-mc{draws['sample']}")
+
+
+# --------------------------------------------------------------------------- workers
+
+_WORKER: dict = {}      # payload digest -> base Scenario (per process)
+
+
+def _base_from_payload(payload: bytes) -> Scenario:
+    key = hashlib.sha256(payload).hexdigest()
+    if key not in _WORKER:
+        _WORKER.clear()          # one study at a time per worker keeps memory flat
+        _WORKER[key] = pickle.loads(payload)
+    return _WORKER[key]
+
+
+def _run_sample(base: Scenario, draws: dict, controllers, path: str) -> dict:
+    """Run every controller on one sample; small, picklable per-controller records."""
+    from .simulator import SimulationError, simulate
+    scn = sample_scenario(base, draws)
+    out = {}
+    for name in controllers:
+        rec = {"total_mae": math.inf, "total_mse": math.inf, "mae": [math.nan] * 5,
+               "mse": [math.nan] * 5, "violations": None, "error": None, "path": None}
+        try:
+            res = simulate(scn, name, path=path)
+        except SimulationError as exc:
+            rec["error"] = str(exc).split(". ")[0]
+        else:
+            m = res.metrics
+            rec.update(total_mae=m.total_mae, total_mse=m.total_mse,
+                       mae=[m.mae[a] for a in AXES], mse=[m.mse[a] for a in AXES],
+                       violations={k: v["count"] for k, v in res.violations.items()},
+                       path=res.info["path"])
+        out[name] = rec
+    return {"draws": draws, "results": out}
+
+
+def _init_worker(payload: bytes, env: dict, controllers, path: str) -> None:
+    """Process-pool initializer: same cache and compiler as the parent; build loops once."""
+    os.environ.update(env)
+    base = _base_from_payload(payload)
+    _prebuild(base, controllers, path)
+
+
+def _prebuild(base: Scenario, controllers, path: str) -> None:
+    """Build (load) each controller's loop now: a one-step run through the public API."""
+    from .simulator import simulate
+    tiny = base.replace(duration=base.dt)
+    for name in controllers:
+        simulate(tiny, name, path=path)
+
+
+def _pool_task(payload: bytes, draws: dict, controllers, path: str) -> dict:
+    return _run_sample(_base_from_payload(payload), draws, controllers, path)
+
+
+def _dask_task(payload: bytes, draws: dict, controllers, path: str) -> dict:
+    return _run_sample(_base_from_payload(payload), draws, controllers, path)
+
+
+def _payload(base: Scenario) -> bytes:
+    try:
+        data = pickle.dumps(base)
+        pickle.loads(data)
+        return data
+    except Exception as exc:
+        first = exc
+    try:
+        import cloudpickle
+    except ImportError:
+        cloudpickle = None
+    if cloudpickle is not None:
+        try:
+            return cloudpickle.dumps(base)
+        except Exception:
+            pass
+    raise ValueError(f"the base scenario cannot be sent to worker processes ({first}); its "
+                     "trajectory or disturbance function must be defined at module level "
+                     "(or be picklable by cloudpickle); otherwise use workers=1")
+
+
+def _warm_cache(base: Scenario, controllers, path: str) -> list:
+    """Compile every controller's chunk at once (compilers run concurrently)."""
+    from . import controllers as ctrl_mod
+    from .compiled import compile_many
+    from .simulator import CHUNK, build_chunk, build_step
+    if path == "vm":
+        return []
+    fns = [build_chunk(build_step(base, ctrl_mod.make(c)), CHUNK) for c in controllers]
+    return [info for _, info in compile_many(fns, strict=path == "compiled")]
+
+
+def _cache_env() -> dict:
+    from .compiled import cache_dir
+    env = {"AUVCTL_CACHE_DIR": str(cache_dir())}
+    if os.environ.get("CC"):
+        env["CC"] = os.environ["CC"]
+    return env
+
+
+def _mp_context():
+    import multiprocessing as mp
+    methods = mp.get_all_start_methods()
+    return mp.get_context("forkserver" if "forkserver" in methods else "spawn")
+
+
+# --------------------------------------------------------------------------- result
+
+def _quantile(x: np.ndarray, q: float) -> float:
+    """Linear-interpolation quantile that treats +inf (failures) as the largest values."""
+    xs = np.sort(np.asarray(x, dtype=float))
+    pos = q * (len(xs) - 1)
+    lo, hi = int(math.floor(pos)), int(math.ceil(pos))
+    w = pos - lo
+    if math.isinf(xs[hi]) and (w > 0 or lo == hi):
+        return math.inf
+    return float(xs[lo] + (xs[hi] - xs[lo]) * w) if w > 0 else float(xs[lo])
+
+
+def _stats(x: np.ndarray) -> dict:
+    return {"median": _quantile(x, 0.5), "p95": _quantile(x, 0.95), "worst": float(np.max(x)),
+            "best": float(np.min(x)),
+            "mean": float(np.mean(x)) if np.all(np.isfinite(x)) else math.inf}
+
+
+def _jsonable(obj):
+    """inf/nan → None; numpy → Python."""
+    if isinstance(obj, dict):
+        return {str(k): _jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_jsonable(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return _jsonable(obj.tolist())
+    if isinstance(obj, (np.floating, float)):
+        return float(obj) if math.isfinite(obj) else None
+    if isinstance(obj, np.integer):
+        return int(obj)
+    return obj
+
+
+@dataclass(frozen=True, eq=False)
+class MonteCarloResult:
+    """A Monte Carlo study of several controllers on one scenario family.
+
+    Attributes
+    ----------
+    controllers : tuple of str
+    runs, seed : int
+    scenario : dict
+        The base scenario (``Scenario.to_dict()``); samples vary belief, x0 and phases.
+    draws : tuple of dict
+        Per sample: ``sample``, ``belief_seed``, ``offset`` (m, 3), ``phase`` (rad).
+    total_mae, total_mse : dict controller -> (runs,) array
+        Paper totals (m + degrees, see :mod:`auvctl.metrics`); +inf for a failed run.
+    mae, mse : dict controller -> (runs, 5) array
+        Per axis [x, y, z, theta, psi]; NaN for a failed run.
+    violations : dict controller -> (runs,) int array
+        Number of bounds (pitch, u, v, w, q, r) violated at least once; -1 for a failure.
+    failures : dict controller -> tuple of (sample, message)
+    summary : dict controller -> {"total_mae": stats, "total_mse": stats, "failed": n}
+        stats = median, p95, worst, best, mean (inf when a failure reaches them).
+    wins : dict A -> dict B -> float
+        Fraction of samples in which A's total MAE is strictly below B's.
+    info : dict
+        Wall time, workers or scheduler, evaluation path and compile information.
+    """
+
+    controllers: tuple
+    runs: int
+    seed: int
+    scenario: dict
+    draws: tuple
+    total_mae: dict
+    total_mse: dict
+    mae: dict
+    mse: dict
+    violations: dict
+    failures: dict
+    summary: dict
+    wins: dict
+    info: dict = field(default_factory=dict)
+
+    def to_dict(self) -> dict:
+        """JSON-ready summary (no per-sample arrays; inf written as null)."""
+        return _jsonable({"controllers": list(self.controllers), "runs": self.runs,
+                          "seed": self.seed, "scenario": self.scenario,
+                          "summary": self.summary, "wins": self.wins,
+                          "failures": {c: [list(f) for f in v] for c, v in self.failures.items()},
+                          "info": self.info})
+
+    def rows(self) -> list[dict]:
+        """One flat dict per sample (the CSV rows)."""
+        out = []
+        for i, d in enumerate(self.draws):
+            row = {"sample": d["sample"], "belief_seed": d["belief_seed"],
+                   "dx": d["offset"][0], "dy": d["offset"][1], "dz": d["offset"][2]}
+            for k, p in enumerate(d["phase"]):
+                row[f"phase{k}"] = p
+            for c in self.controllers:
+                row[f"{c}_total_mae"] = self.total_mae[c][i]
+                row[f"{c}_total_mse"] = self.total_mse[c][i]
+                for j, a in enumerate(AXES):
+                    row[f"{c}_mae_{a}"] = self.mae[c][i, j]
+                for j, a in enumerate(AXES):
+                    row[f"{c}_mse_{a}"] = self.mse[c][i, j]
+                row[f"{c}_bounds_violated"] = int(self.violations[c][i])
+            out.append(row)
+        return out
+
+    def to_csv(self) -> str:
+        rows = self.rows()
+        buf = io.StringIO()
+        writer = csv.DictWriter(buf, fieldnames=list(rows[0]), lineterminator="\n")
+        writer.writeheader()
+        for r in rows:
+            writer.writerow({k: (repr(float(v)) if isinstance(v, (float, np.floating)) else v)
+                             for k, v in r.items()})
+        return buf.getvalue()
+
+    def write(self, folder) -> dict:
+        """Write ``montecarlo.json``, ``montecarlo_samples.csv`` and ``montecarlo_box.png``
+        into ``folder`` (created if needed), each atomically; returns the paths."""
+        from pathlib import Path
+        folder = Path(folder)
+        folder.mkdir(parents=True, exist_ok=True)
+        paths = {"json": folder / "montecarlo.json", "csv": folder / "montecarlo_samples.csv",
+                 "png": folder / "montecarlo_box.png"}
+        _atomic_write(paths["json"], json.dumps(self.to_dict(), indent=2).encode())
+        _atomic_write(paths["csv"], self.to_csv().encode())
+        fig = plot_box(self)
+        buf = io.BytesIO()
+        fig.savefig(buf, format="png", dpi=120)
+        import matplotlib.pyplot as plt
+        plt.close(fig)
+        _atomic_write(paths["png"], buf.getvalue())
+        return {k: str(v) for k, v in paths.items()}
+
+
+def _atomic_write(path, data: bytes) -> None:
+    import tempfile
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}-", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.remove(tmp)
+        raise
+
+
+def plot_box(result: MonteCarloResult, ax=None, metric: str = "total_mae"):
+    """Box plot of ``metric`` ("total_mae" or "total_mse") per controller; returns the figure.
+
+    Failed runs are left out of the boxes and counted in the tick labels.
+    """
+    if metric not in ("total_mae", "total_mse"):
+        raise ValueError(f"metric must be 'total_mae' or 'total_mse', got {metric!r}")
+    import matplotlib
+    if ax is None:
+        matplotlib.use("Agg", force=False) if matplotlib.get_backend() == "" else None
+        import matplotlib.pyplot as plt
+        fig, ax = plt.subplots(figsize=(1.8 + 1.4 * len(result.controllers), 4.0))
+    else:
+        fig = ax.figure
+    data = getattr(result, metric)
+    values, labels = [], []
+    for c in result.controllers:
+        x = np.asarray(data[c])
+        fin = x[np.isfinite(x)]
+        values.append(fin if fin.size else np.array([np.nan]))
+        failed = int(np.sum(~np.isfinite(x)))
+        labels.append(c.upper() + (f"\n({failed} failed)" if failed else ""))
+    ax.boxplot(values, whis=(5, 95), showmeans=False)
+    ax.set_xticks(range(1, len(labels) + 1), labels)
+    unit = "m + deg" if metric == "total_mae" else "m² + deg²"
+    ax.set_ylabel(f"{'Total MAE' if metric == 'total_mae' else 'Total MSE'} ({unit})")
+    ax.set_title(f"{result.scenario.get('name', '')}: {result.runs} samples, seed {result.seed}"
+                 "\nwhiskers 5–95 %")
+    ax.grid(True, axis="y", alpha=0.3)
+    fig.tight_layout()
+    return fig
+
+
+def _assemble(base, controllers, runs, seed, records, info) -> MonteCarloResult:
+    tm = {c: np.array([r["results"][c]["total_mae"] for r in records]) for c in controllers}
+    ts = {c: np.array([r["results"][c]["total_mse"] for r in records]) for c in controllers}
+    mae = {c: np.array([r["results"][c]["mae"] for r in records], dtype=float).reshape(-1, 5)
+           for c in controllers}
+    mse = {c: np.array([r["results"][c]["mse"] for r in records], dtype=float).reshape(-1, 5)
+           for c in controllers}
+    viol, failures = {}, {}
+    for c in controllers:
+        v, f = [], []
+        for r in records:
+            rec = r["results"][c]
+            if rec["error"] is not None:
+                v.append(-1)
+                f.append((r["draws"]["sample"], rec["error"]))
+            else:
+                v.append(sum(1 for n in rec["violations"].values() if n))
+        viol[c] = np.array(v, dtype=int)
+        failures[c] = tuple(f)
+    summary = {c: {"total_mae": _stats(tm[c]), "total_mse": _stats(ts[c]),
+                   "failed": len(failures[c]), "runs": runs,
+                   "bounds_violated_runs": int(np.sum(viol[c] > 0))} for c in controllers}
+    wins = {a: {b: float(np.mean(tm[a] < tm[b])) for b in controllers if b != a}
+            for a in controllers}
+    paths = sorted({r["results"][c]["path"] for r in records for c in controllers
+                    if r["results"][c]["path"]})
+    info = {**info, "paths": paths}
+    return MonteCarloResult(controllers=tuple(controllers), runs=runs, seed=seed,
+                            scenario=base.to_dict(), draws=tuple(r["draws"] for r in records),
+                            total_mae=tm, total_mse=ts, mae=mae, mse=mse, violations=viol,
+                            failures=failures, summary=summary, wins=wins, info=info)
+
+
+# --------------------------------------------------------------------------- driver
+
+def _check_int(name: str, value, minimum: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
+        raise ValueError(f"{name} must be an integer >= {minimum}, got {value!r}")
+    return int(value)
+
+
+def run_montecarlo(base: Scenario, controllers=("ismc", "diarc"), runs: int = 100,
+                   seed: int = 0, workers: int = 1, scheduler=None, progress=None,
+                   path: str = "auto") -> MonteCarloResult:
+    """Run ``controllers`` on ``runs`` random samples of ``base``.
+
+    Parameters
+    ----------
+    base : Scenario
+        The family: trajectory, disturbance model, true parameters, base x0, dt, duration,
+        limits, kinematics gains. Its belief and disturbance phases are replaced per sample.
+        The run must reach t = 100 s (the metrics window starts there).
+    controllers : sequence of str
+        Names from :data:`auvctl.controllers.REGISTRY` (at least one).
+    runs : int
+        Number of samples N ≥ 1.
+    seed : int
+        Study seed S ≥ 0; sample i uses ``numpy.random.default_rng([S, i])``.
+    workers : int
+        Local worker processes (1 runs in this process). Ignored with ``scheduler``.
+    scheduler : str or distributed.Client, optional
+        Dask scheduler address ("tcp://HOST:PORT") or a connected Client; the workers need
+        auvctl installed (they compile or load the loop in their own cache).
+    progress : callable(done, total), optional
+        Called as samples complete.
+    path : {"auto", "compiled", "vm"}
+        Evaluation path of every run (see :func:`auvctl.simulator.simulate`).
+
+    Returns
+    -------
+    MonteCarloResult
+        Identical for any ``workers`` or scheduler given the same (base, controllers, runs,
+        seed) on one machine.
+    """
+    from . import controllers as ctrl_mod
+    if not isinstance(base, Scenario):
+        raise ValueError(f"base must be a Scenario, got {type(base).__name__}")
+    if isinstance(controllers, str):
+        controllers = tuple(c.strip() for c in controllers.split(","))
+    controllers = tuple(str(c).lower() for c in controllers)
+    if not controllers:
+        raise ValueError("controllers must name at least one controller")
+    for c in controllers:
+        if c not in ctrl_mod.REGISTRY:
+            raise ValueError(f"unknown controller {c!r}; choose from {sorted(ctrl_mod.REGISTRY)}")
+    if len(set(controllers)) != len(controllers):
+        raise ValueError(f"controllers must not repeat, got {controllers!r}")
+    runs = _check_int("runs", runs, 1)
+    seed = _check_int("seed", seed, 0)
+    workers = _check_int("workers", workers, 1)
+    if path not in PATHS:
+        raise ValueError(f"path must be one of {PATHS}, got {path!r}")
+    if (base.n_steps - 1) * base.dt < T_START:
+        raise ValueError(f"base duration {base.duration} s is too short: the metrics average "
+                         f"from t = {T_START:.0f} s, so the duration must exceed "
+                         f"{T_START:.0f} s")
+    if scheduler is not None and isinstance(scheduler, str) and "://" not in scheduler:
+        raise ValueError(f"scheduler must be an address like 'tcp://HOST:PORT', got "
+                         f"{scheduler!r}")
+    if progress is not None and not callable(progress):
+        raise ValueError("progress must be callable(done, total) or None")
+
+    n_phase = len(base.disturbance.phase)
+    draws = [sample_draws(seed, i, n_phase) for i in range(runs)]
+    records: list = [None] * runs
+    done = 0
+    t0 = time.perf_counter()
+
+    def _got(rec):
+        nonlocal done
+        records[rec["draws"]["sample"]] = rec
+        done += 1
+        if progress is not None:
+            progress(done, runs)
+
+    info: dict = {"seed_rule": "numpy.random.default_rng([seed, sample])", "path": path}
+    if scheduler is not None:
+        info.update(backend="dask", scheduler=scheduler if isinstance(scheduler, str)
+                    else getattr(scheduler, "scheduler_info", lambda: {})().get("address"))
+        _run_dask(scheduler, _payload(base), draws, controllers, path, _got)
+    else:
+        t_warm = time.perf_counter()
+        compile_infos = _warm_cache(base, controllers, path)
+        info.update(backend="local", workers=workers,
+                    warm_cache_s=time.perf_counter() - t_warm,
+                    compile=[{k: ci.get(k) for k in ("path", "compile_s", "cached", "so")}
+                             for ci in compile_infos])
+        if workers == 1:
+            for d in draws:
+                _got(_run_sample(base, d, controllers, path))
+        else:
+            payload = _payload(base)
+            with ProcessPoolExecutor(max_workers=min(workers, runs), mp_context=_mp_context(),
+                                     initializer=_init_worker,
+                                     initargs=(payload, _cache_env(), controllers,
+                                               path)) as pool:
+                futs = [pool.submit(_pool_task, payload, d, controllers, path) for d in draws]
+                for fut in as_completed(futs):
+                    _got(fut.result())
+    info["wall_s"] = time.perf_counter() - t0
+    info["samples_per_s"] = runs / info["wall_s"]
+    return _assemble(base, controllers, runs, seed, records, info)
+
+
+def _run_dask(scheduler, payload, draws, controllers, path, got) -> None:
+    try:
+        from distributed import Client
+        from distributed import as_completed as dask_as_completed
+    except ImportError as exc:
+        raise ImportError("scheduler= needs dask.distributed, which is not installed; install "
+                          "it with: pip install \"dask[distributed]\" (or auvctl[dask])") from exc
+    own = isinstance(scheduler, str)
+    client = Client(scheduler) if own else scheduler
+    try:
+        pl = client.scatter(payload, broadcast=True)
+        futs = [client.submit(_dask_task, pl, d, controllers, path, pure=False) for d in draws]
+        for fut in dask_as_completed(futs):
+            got(fut.result())
+    finally:
+        if own:
+            client.close()
+
+
+# --------------------------------------------------------------------------- CLI
+
+def _default_workers() -> int:
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:
+        return os.cpu_count() or 1
+
+
+class _Bar:
+    """A progress bar on stderr (redrawn on a terminal, one final line otherwise)."""
+
+    def __init__(self, label: str, stream=None) -> None:
+        self.label = label
+        self.stream = stream or sys.stderr
+        self.tty = hasattr(self.stream, "isatty") and self.stream.isatty()
+        self.t0 = time.perf_counter()
+        self.last = 0.0
+
+    def __call__(self, done: int, total: int) -> None:
+        now = time.perf_counter()
+        if self.tty and (now - self.last > 0.1 or done == total):
+            self.last = now
+            width = 30
+            fill = int(width * done / total)
+            self.stream.write(f"\r{self.label} [{'#' * fill}{'.' * (width - fill)}] "
+                              f"{done}/{total} {now - self.t0:6.1f} s")
+            self.stream.flush()
+        if done == total:
+            self.stream.write(("\n" if self.tty else "") if self.tty else
+                              f"{self.label}: {done}/{total} samples in {now - self.t0:.1f} s\n")
+            self.stream.flush()
+
+
+def _parse_args(args) -> dict:
+    """Validate CLI strings; raises ValueError with a one-line message."""
+    def num(name, text, kind, minimum=None, strict=False):
+        try:
+            v = kind(text)
+        except (TypeError, ValueError):
+            raise ValueError(f"--{name} must be a{'n integer' if kind is int else ' number'}, "
+                             f"got {text!r}") from None
+        if kind is float and not math.isfinite(v):
+            raise ValueError(f"--{name} must be finite, got {text!r}")
+        if minimum is not None and (v <= minimum if strict else v < minimum):
+            raise ValueError(f"--{name} must be {'>' if strict else '>='} {minimum}, got {text!r}")
+        return v
+
+    out = {"runs": num("runs", args.runs, int, 1), "seed": num("seed", args.seed, int, 0),
+           "workers": num("workers", args.workers, int, 1) if args.workers is not None
+           else _default_workers(),
+           "duration": num("duration", args.duration, float, 0, strict=True),
+           "dt": num("dt", args.dt, float, 0, strict=True)}
+    out["controllers"] = tuple(c.strip().lower() for c in args.controllers.split(",") if c.strip())
+    if args.trajectory not in ("combined", "helical"):
+        raise ValueError(f"--trajectory must be combined or helical, got {args.trajectory!r}")
+    if args.disturbance not in ("none", "1", "2"):
+        raise ValueError(f"--disturbance must be none, 1 or 2, got {args.disturbance!r}")
+    if args.path not in PATHS:
+        raise ValueError(f"--path must be one of {', '.join(PATHS)}, got {args.path!r}")
+    if args.scheduler is not None and "://" not in args.scheduler:
+        raise ValueError(f"--scheduler must look like tcp://HOST:PORT, got {args.scheduler!r}")
+    return out
+
+
+def _format_table(res: MonteCarloResult) -> str:
+    lines = [f"Monte Carlo: {res.scenario['name']}, {res.runs} samples, seed {res.seed}, "
+             f"{res.info.get('wall_s', 0):.1f} s",
+             f"{'controller':<11}{'median MAE':>12}{'p95 MAE':>10}{'worst MAE':>11}"
+             f"{'median MSE':>12}{'p95 MSE':>10}{'worst MSE':>11}{'failed':>8}"]
+    for c in res.controllers:
+        s = res.summary[c]
+        a, b = s["total_mae"], s["total_mse"]
+        lines.append(f"{c:<11}{a['median']:>12.4g}{a['p95']:>10.4g}{a['worst']:>11.4g}"
+                     f"{b['median']:>12.4g}{b['p95']:>10.4g}{b['worst']:>11.4g}{s['failed']:>8d}")
+    for a, row in res.wins.items():
+        for b, frac in row.items():
+            lines.append(f"{a} beats {b} (lower total MAE) in {100 * frac:.1f} % of samples")
+    return "\n".join(lines)
+
+
+def _cli(args) -> int:
+    try:
+        opts = _parse_args(args)
+        base = Scenario.paper(args.trajectory,
+                              None if args.disturbance == "none" else int(args.disturbance),
+                              duration=opts["duration"], dt=opts["dt"])
+    except ValueError as exc:
+        print(f"auvctl montecarlo: {exc}", file=sys.stderr)
+        return 2
+    bar = _Bar("montecarlo")
+    try:
+        res = run_montecarlo(base, opts["controllers"], runs=opts["runs"], seed=opts["seed"],
+                             workers=opts["workers"], scheduler=args.scheduler, progress=bar,
+                             path=args.path)
+    except (ValueError, ImportError) as exc:
+        print(f"auvctl montecarlo: {str(exc).splitlines()[0]}", file=sys.stderr)
+        return 2
+    except Exception as exc:  # a worker or the cluster failed: one line, exit 1
+        print(f"auvctl montecarlo: failed: {type(exc).__name__}: {str(exc).splitlines()[0]}",
+              file=sys.stderr)
+        return 1
+    written = None
+    if args.out is not None:
+        try:
+            written = res.write(args.out)
+        except OSError as exc:
+            print(f"auvctl montecarlo: cannot write to {args.out!r}: {exc}", file=sys.stderr)
+            return 1
+    if args.json:
+        d = res.to_dict()
+        if written:
+            d["written"] = written
+        print(json.dumps(d))
+    else:
+        print(_format_table(res))
+        if written:
+            print("wrote " + ", ".join(written.values()))
+    return 0
+
+
+def register(subparsers) -> argparse.ArgumentParser:
+    """Add the ``montecarlo`` subcommand to an argparse ``subparsers`` object."""
+    p = subparsers.add_parser(
+        "montecarlo", help="compare controllers over random beliefs, phases and starts",
+        description="Monte Carlo study on one of the paper's cases: each sample draws a random "
+                    "belief (±10 %% inertia, ±30 %% other), random disturbance phases and a "
+                    "±1 m initial offset; every controller runs on the same samples.")
+    p.add_argument("--runs", default="100", help="number of samples (default 100)")
+    p.add_argument("--seed", default="0", help="study seed (default 0)")
+    p.add_argument("--controllers", default="ismc,diarc",
+                   help="comma-separated controllers (default ismc,diarc)")
+    p.add_argument("--workers", default=None,
+                   help="local worker processes (default: all available cores)")
+    p.add_argument("--scheduler", default=None, help="Dask scheduler tcp://HOST:PORT")
+    p.add_argument("--trajectory", default="helical", help="combined or helical (default)")
+    p.add_argument("--disturbance", default="1", help="none, 1 (default) or 2")
+    p.add_argument("--duration", default="1000", help="seconds (default 1000)")
+    p.add_argument("--dt", default="0.01", help="sample time, s (default 0.01)")
+    p.add_argument("--path", default="auto", help="auto (default), compiled or vm")
+    p.add_argument("--out", default=None,
+                   help="folder for montecarlo.json, montecarlo_samples.csv, montecarlo_box.png")
+    p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    p.set_defaults(func=_cli)
+    return p

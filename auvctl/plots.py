@@ -1,0 +1,419 @@
+"""Figures from simulation results (the kinds of the paper's Figures 3–6).
+
+Computing and plotting apart: every function takes finished :class:`~auvctl.SimResult`
+objects (several controllers on one case), draws, and returns the
+:class:`matplotlib.figure.Figure`. Nothing here simulates, and nothing calls ``plt.show()``.
+
+Each function accepts ``fig=None`` and ``ax=None``. With neither, a new figure is made through
+pyplot (so ``plt.show()`` works in an interactive session; close it with ``plt.close(fig)``).
+With ``fig``, the axes are added to that figure. With ``ax`` (one Axes, or a sequence of the
+right length for the multi-panel figures), the plot goes there and the returned figure is
+``ax``'s. pyplot is imported lazily, so importing this module never chooses a backend; the
+``auvctl`` command selects Agg before drawing.
+
+Long series are decimated for drawing (at most ``max_points`` samples per line, every k-th
+sample; 1000 s at 0.01 s gives every 10th), which keeps PNGs light. The metrics are computed
+from the full series elsewhere (:mod:`auvctl.metrics`), never from the plotted points.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Sequence
+
+import numpy as np
+
+from .metrics import T_START, errors_in_units
+from .params import AUVParams, Belief, lumped
+
+MAX_POINTS = 10_000
+
+# Colours by controller name (fallback: the default cycle).
+COLOURS = {"larc": "tab:red", "diarc": "tab:blue", "ismc": "tab:green"}
+REFERENCE_STYLE = {"color": "black", "linestyle": "--", "linewidth": 1.2}
+
+# Eq. 21: θ1 = [m22, m33, Xu, Xu|u|, m11], θ2 = [m33 − m11, Mq, Mq|q|, zG·W − zB·B, m55],
+# θ3 = [m22 − m11, Nr, Nr|r|, m66], with the SI unit of each entry.
+THETA_NAMES = (
+    ((r"m_{22}", "kg"), (r"m_{33}", "kg"), (r"X_u", "kg/s"), (r"X_{u|u|}", "kg/m"),
+     (r"m_{11}", "kg")),
+    ((r"m_{33}-m_{11}", "kg"), (r"M_q", "kg·m²/s"), (r"M_{q|q|}", "kg·m²"),
+     (r"z_G W-z_B B", "N·m"), (r"m_{55}", "kg·m²")),
+    ((r"m_{22}-m_{11}", "kg"), (r"N_r", "kg·m²/s"), (r"N_{r|r|}", "kg·m²"),
+     (r"m_{66}", "kg·m²")),
+)
+
+_TRAJECTORY_NAMES = {"combined": "combined trajectory", "helical": "helical dive"}
+
+
+# --------------------------------------------------------------------------- helpers
+
+def _as_list(results) -> list:
+    """One SimResult or a sequence of them → a non-empty list."""
+    if hasattr(results, "t") and hasattr(results, "controller"):
+        out = [results]
+    else:
+        try:
+            out = list(results)
+        except TypeError:
+            raise ValueError(f"results must be a SimResult or a sequence of SimResults, got "
+                             f"{type(results).__name__}") from None
+    if not out:
+        raise ValueError("results is empty: pass at least one SimResult")
+    for r in out:
+        if not (hasattr(r, "t") and hasattr(r, "controller")):
+            raise ValueError(f"results must hold SimResults, got {type(r).__name__}")
+    return out
+
+
+def _label(result) -> str:
+    name = str(result.controller).upper()
+    return f"{name} (iteration {result.iteration})" if getattr(result, "iteration", 0) else name
+
+
+def _colour(result, i: int):
+    return COLOURS.get(str(result.controller).lower(), f"C{i % 10}")
+
+
+def _step(n: int, max_points: int) -> int:
+    if not (isinstance(max_points, int) and max_points > 0):
+        raise ValueError(f"max_points must be a positive int, got {max_points!r}")
+    return max(1, math.ceil(n / max_points))
+
+
+def case_title(scenario: dict) -> str:
+    """A short description of the case, e.g. "helical dive, Disturbance 1, deviation paper"."""
+    if not isinstance(scenario, dict):
+        return "custom case"
+    traj = scenario.get("trajectory", "custom")
+    traj = _TRAJECTORY_NAMES.get(traj, f"trajectory {traj}")
+    dist = scenario.get("disturbance", "none")
+    dist = f"Disturbance {dist}" if dist in ("1", "2") else (
+        "no disturbance" if dist == "none" else f"disturbance {dist}")
+    belief = scenario.get("belief", {}) or {}
+    mode = belief.get("mode")
+    dev = f", deviation {mode}" + (f" (seed {belief.get('seed')})" if mode == "random" else "")
+    return f"{traj}, {dist}{dev if mode else ''}"
+
+
+def _pyplot():
+    import matplotlib.pyplot as plt
+    return plt
+
+
+def _new_figure(fig, figsize):
+    if fig is not None:
+        return fig
+    return _pyplot().figure(figsize=figsize, layout="constrained")
+
+
+def _axes(ax, fig, n: int, figsize, **subplots_kw):
+    """``n`` stacked axes: the given ones, or new ones on ``fig`` / a new figure."""
+    if ax is not None:
+        axes = list(ax) if isinstance(ax, (list, tuple, np.ndarray)) else [ax]
+        axes = list(np.ravel(np.asarray(axes, dtype=object)))
+        if len(axes) != n:
+            raise ValueError(f"ax must be a sequence of {n} Axes, got {len(axes)}")
+        return axes[0].figure, axes
+    fig = _new_figure(fig, figsize)
+    axes = fig.subplots(n, 1, squeeze=False, **subplots_kw)[:, 0]
+    return fig, list(axes)
+
+
+def _break_wraps(e: np.ndarray) -> np.ndarray:
+    """Angle columns (3, 4) with NaN where the wrapped angle jumps by more than 180°, so the
+    plot shows a break instead of a vertical line across the axes."""
+    e = np.array(e, dtype=float, copy=True)
+    for j in (3, 4):
+        jump = np.abs(np.diff(e[:, j])) > 180.0
+        e[1:, j][jump] = np.nan
+    return e
+
+
+def _window(t: np.ndarray, t_min: float) -> np.ndarray:
+    """Samples with t ≥ t_min, or all of them when the run ends before t_min."""
+    mask = t >= t_min - 1e-9
+    return mask if mask.any() else np.ones_like(t, dtype=bool)
+
+
+def _window_note(results, t_min: float) -> str:
+    if all(r.t[-1] >= t_min - 1e-9 for r in results):
+        return f"t ≥ {t_min:g} s"
+    return f"whole run (it ends before t = {t_min:g} s)"
+
+
+# --------------------------------------------------------------------------- figures
+
+def trajectory_3d(results, trajectory, ax=None, fig=None, max_points: int = MAX_POINTS):
+    """Reference path against each controller's path in 3-D (cf. the paper's Figure 3).
+
+    Parameters
+    ----------
+    results : SimResult or sequence of SimResult
+        Runs on the same case.
+    trajectory : auvctl.reference.Trajectory or Scenario
+        The original reference η_1d(t) (a Scenario's ``trajectory`` is used).
+    ax : 3-D Axes, optional
+    fig : Figure, optional
+
+    Returns
+    -------
+    Figure with one 3-D Axes: one line for the reference, one per result. The z axis
+    (positive down, NED) is inverted so that depth increases downwards.
+    """
+    results = _as_list(results)
+    trajectory = getattr(trajectory, "trajectory", trajectory)
+    if not hasattr(trajectory, "position"):
+        raise ValueError(f"trajectory must be a Trajectory or a Scenario, got "
+                         f"{type(trajectory).__name__}")
+    if ax is None:
+        fig = _new_figure(fig, (7.5, 6.0))
+        ax = fig.add_subplot(projection="3d")
+    elif not hasattr(ax, "zaxis"):
+        raise ValueError("trajectory_3d needs a 3-D Axes (projection='3d')")
+    fig = ax.figure
+    longest = max(results, key=lambda r: r.t[-1])
+    k = _step(len(longest.t), max_points)
+    t_ref = np.append(longest.t[::k], longest.t[-1])
+    ref = np.asarray(trajectory.position(t_ref))
+    ax.plot(ref[:, 0], ref[:, 1], ref[:, 2], label="reference", **REFERENCE_STYLE)
+    for i, r in enumerate(results):
+        k = _step(len(r.t), max_points)
+        s = r.state[::k]
+        ax.plot(s[:, 0], s[:, 1], s[:, 2], color=_colour(r, i), linewidth=1.0, label=_label(r))
+    ax.scatter([ref[0, 0]], [ref[0, 1]], [ref[0, 2]], color="black", marker="o", s=18,
+               label="reference start")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_zlabel("z [m] (down)")
+    if not ax.zaxis_inverted():
+        ax.invert_zaxis()
+    ax.legend(loc="upper left", fontsize="small")
+    ax.set_title(f"Trajectory tracking — {case_title(results[0].scenario)}", fontsize="medium")
+    return fig
+
+
+def position_errors(results, ax=None, fig=None, t_min: float = T_START,
+                    max_points: int = MAX_POINTS):
+    """x_e, y_e, z_e (path frame, Eq. 5) against time for t ≥ ``t_min`` (cf. Figure 4).
+
+    Returns
+    -------
+    Figure with 3 stacked Axes (along-track, cross-track, vertical), one line per result.
+    """
+    results = _as_list(results)
+    fig, axes = _axes(ax, fig, 3, (8.0, 6.5), sharex=True)
+    labels = (r"$x_e$ (along-track) [m]", r"$y_e$ (cross-track) [m]",
+              r"$z_e$ (vertical) [m]")
+    for i, r in enumerate(results):
+        mask = _window(r.t, t_min)
+        k = _step(int(mask.sum()), max_points)
+        t = r.t[mask][::k]
+        e = r.errors[mask][::k]
+        for j, a in enumerate(axes):
+            a.plot(t, e[:, j], color=_colour(r, i), linewidth=0.9, label=_label(r))
+    for a, lab in zip(axes, labels, strict=True):
+        a.set_ylabel(lab)
+        a.grid(True, alpha=0.3)
+    axes[-1].set_xlabel("t [s]")
+    axes[0].legend(loc="upper right", fontsize="small", ncol=len(results))
+    fig.suptitle(f"Position tracking errors, {_window_note(results, t_min)} — "
+                 f"{case_title(results[0].scenario)}", fontsize="medium")
+    return fig
+
+
+def angle_errors(results, ax=None, fig=None, t_min: float = T_START,
+                 max_points: int = MAX_POINTS):
+    """θ_e and ψ_e (Eq. 9) in degrees, wrapped to (−180°, 180°], for t ≥ ``t_min`` (Figure 5).
+
+    Returns
+    -------
+    Figure with 2 stacked Axes (θ_e, ψ_e), one line per result.
+    """
+    results = _as_list(results)
+    fig, axes = _axes(ax, fig, 2, (8.0, 5.0), sharex=True)
+    for i, r in enumerate(results):
+        mask = _window(r.t, t_min)
+        k = _step(int(mask.sum()), max_points)
+        t = r.t[mask][::k]
+        e = _break_wraps(errors_in_units(r.errors[mask][::k]))
+        axes[0].plot(t, e[:, 3], color=_colour(r, i), linewidth=0.9, label=_label(r))
+        axes[1].plot(t, e[:, 4], color=_colour(r, i), linewidth=0.9, label=_label(r))
+    axes[0].set_ylabel(r"$\theta_e$ [deg]")
+    axes[1].set_ylabel(r"$\psi_e$ [deg]")
+    for a in axes:
+        a.grid(True, alpha=0.3)
+    axes[-1].set_xlabel("t [s]")
+    axes[0].legend(loc="upper right", fontsize="small", ncol=len(results))
+    fig.suptitle(f"Angle errors, {_window_note(results, t_min)} — "
+                 f"{case_title(results[0].scenario)}", fontsize="medium")
+    return fig
+
+
+def _tau_max(limits, result) -> tuple:
+    if limits is None:
+        limits = (result.scenario or {}).get("limits")
+    if isinstance(limits, dict):
+        limits = limits.get("tau_max")
+    tm = getattr(limits, "tau_max", limits)
+    try:
+        tm = tuple(float(v) for v in tm)
+    except TypeError:
+        raise ValueError(f"limits must be a Limits, a dict with 'tau_max' or 3 numbers, got "
+                         f"{limits!r}") from None
+    if len(tm) != 3:
+        raise ValueError(f"limits.tau_max must have 3 values, got {tm!r}")
+    return tm
+
+
+def control_inputs(result, limits=None, ax=None, fig=None, max_points: int = MAX_POINTS):
+    """Applied τ1 (surge force), τ2 (pitch moment), τ3 (yaw moment) with the limits dashed
+    (cf. Figure 6; 0 ≤ τ1 ≤ τ1max, |τ2| ≤ τ2max, |τ3| ≤ τ3max, Assumption 2).
+
+    Parameters
+    ----------
+    result : SimResult
+    limits : auvctl.Limits, dict or 3 numbers, optional
+        Input limits; defaults to the ones recorded in ``result.scenario``.
+
+    Returns
+    -------
+    Figure with 3 stacked Axes, each with the input and its two limit lines.
+    """
+    results = _as_list(result)
+    if len(results) != 1:
+        raise ValueError(f"control_inputs draws one result, got {len(results)}")
+    r = results[0]
+    tm = _tau_max(limits, r)
+    fig, axes = _axes(ax, fig, 3, (8.0, 6.5), sharex=True)
+    k = _step(len(r.t), max_points)
+    t, tau = r.t[::k], r.tau[::k]
+    labels = (r"$\tau_1$ (surge) [N]", r"$\tau_2$ (pitch) [N·m]", r"$\tau_3$ (yaw) [N·m]")
+    bounds = ((0.0, tm[0]), (-tm[1], tm[1]), (-tm[2], tm[2]))
+    for j, a in enumerate(axes):
+        a.plot(t, tau[:, j], color=_colour(r, 0), linewidth=0.8, label=_label(r))
+        for b, lab in zip(bounds[j], ("limits", None), strict=True):
+            a.axhline(b, color="gray", linestyle="--", linewidth=1.0, label=lab)
+        a.set_ylabel(labels[j])
+        a.grid(True, alpha=0.3)
+        span = bounds[j][1] - bounds[j][0]
+        a.set_ylim(bounds[j][0] - 0.08 * span, bounds[j][1] + 0.08 * span)
+    axes[-1].set_xlabel("t [s]")
+    axes[0].legend(loc="upper right", fontsize="small", ncol=2)
+    fig.suptitle(f"Control inputs, {_label(r)} — {case_title(r.scenario)}", fontsize="medium")
+    return fig
+
+
+def _truth_and_bounds(result, scenario):
+    """True lumped θ (Eq. 21) and the bounds of Ω_θ, from a Scenario or the result's record."""
+    if scenario is None:
+        scenario = result.scenario
+    if isinstance(scenario, dict):
+        try:
+            true = AUVParams(**scenario["true_params"])
+            b = scenario["belief"]
+            belief = Belief(params=AUVParams(**b["params"]), lo=tuple(b["lo"]),
+                            hi=tuple(b["hi"]), mode=b.get("mode", "paper"), seed=b.get("seed"))
+        except (KeyError, TypeError) as exc:
+            raise ValueError(f"scenario record lacks the parameters and bounds: {exc}") from None
+    else:
+        true, belief = scenario.true_params, scenario.belief
+    truth = [np.asarray(th, dtype=float) for th in lumped(true)]
+    lo, hi = belief.theta_bounds()
+    return truth, lo, hi
+
+
+def parameter_estimates(result, scenario=None, ax=None, fig=None,
+                        max_points: int = MAX_POINTS):
+    """DIARC's estimates θ̂_1..3 against the true lumped parameters and the bounds of Ω_θ.
+
+    One small subplot per parameter θ11…θ34 (Eq. 21: θ1 = [m22, m33, Xu, Xu|u|, m11],
+    θ2 = [m33 − m11, Mq, Mq|q|, zG·W − zB·B, m55], θ3 = [m22 − m11, Nr, Nr|r|, m66]).
+
+    Parameters
+    ----------
+    result : SimResult
+        A run whose ``internals`` hold ``theta_hat1``, ``theta_hat2``, ``theta_hat3``.
+    scenario : Scenario or dict, optional
+        Source of the true parameters and bounds; defaults to ``result.scenario``.
+    ax : sequence of 14 Axes, optional
+
+    Returns
+    -------
+    Figure with 14 Axes, each with 4 lines: estimate, true value, lower and upper bound.
+    """
+    results = _as_list(result)
+    if len(results) != 1:
+        raise ValueError(f"parameter_estimates draws one result, got {len(results)}")
+    r = results[0]
+    keys = ("theta_hat1", "theta_hat2", "theta_hat3")
+    missing = [k for k in keys if k not in (r.internals or {})]
+    if missing:
+        raise ValueError(f"controller {r.controller!r} records no parameter estimates "
+                         f"({', '.join(missing)} missing): parameter_estimates needs DIARC "
+                         "or LARC results")
+    truth, lo, hi = _truth_and_bounds(r, scenario)
+    if ax is not None:
+        fig, axes = _axes(ax, None, 14, None)
+    else:
+        fig = _new_figure(fig, (13.0, 7.5))
+        grid = fig.subplots(3, 5, sharex=True, squeeze=False)
+        grid[2, 4].remove()
+        axes = [grid[i, j] for i in range(3) for j in range(5) if (i, j) != (2, 4)]
+    k = _step(len(r.t), max_points)
+    t = r.t[::k]
+    n = 0
+    for i, key in enumerate(keys):
+        est = np.asarray(r.internals[key])[::k]
+        for j, (sym, unit) in enumerate(THETA_NAMES[i]):
+            a = axes[n]
+            n += 1
+            a.plot(t, est[:, j], color=_colour(r, 0), linewidth=1.0, label="estimate")
+            a.axhline(truth[i][j], color="black", linestyle="--", linewidth=1.0, label="true")
+            a.axhline(lo[i][j], color="gray", linestyle=":", linewidth=1.0, label="bounds")
+            a.axhline(hi[i][j], color="gray", linestyle=":", linewidth=1.0)
+            # Shade Ω_θ so a bound stays visible where it coincides with the true value
+            # (the paper deviation makes the upper bound of most entries the truth).
+            a.axhspan(lo[i][j], hi[i][j], color="gray", alpha=0.08, linewidth=0)
+            a.set_title(rf"$\hat\theta_{{{i + 1}{j + 1}}}$: ${sym}$", fontsize="small")
+            a.set_ylabel(f"[{unit}]", fontsize="small")
+            a.tick_params(labelsize="x-small")
+            a.grid(True, alpha=0.3)
+    for a in axes[-5:]:
+        a.set_xlabel("t [s]", fontsize="small")
+        a.xaxis.set_tick_params(labelbottom=True)
+    handles, labels = axes[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower right", fontsize="small", frameon=True,
+               bbox_to_anchor=(0.97, 0.08))
+    fig.suptitle(f"Parameter estimates, {_label(r)} — {case_title(r.scenario)}",
+                 fontsize="medium")
+    return fig
+
+
+def standard_figures(results: Sequence, scenario) -> dict:
+    """The figure set ``auvctl simulate --out`` writes, as {file stem: Figure}.
+
+    trajectory_3d, position_errors, angle_errors, control_inputs_<controller> for every
+    result, and parameter_estimates_<controller> for results that record θ̂.
+    """
+    results = _as_list(results)
+    figs = {"trajectory_3d": trajectory_3d(results, scenario.trajectory),
+            "position_errors": position_errors(results),
+            "angle_errors": angle_errors(results)}
+    for r, tag in zip(results, result_tags(results), strict=True):
+        figs[f"control_inputs_{tag}"] = control_inputs(r, scenario.limits)
+        if "theta_hat1" in (r.internals or {}):
+            figs[f"parameter_estimates_{tag}"] = parameter_estimates(r, scenario)
+    return figs
+
+
+def result_tags(results: Sequence) -> list:
+    """File-name tags, unique per result: the controller, with ``_it<k>`` for iterations
+    k > 0 and a counter for repeats."""
+    tags, seen = [], {}
+    for r in results:
+        tag = str(r.controller).lower() + (f"_it{r.iteration}" if r.iteration else "")
+        tag = "".join(c if c.isalnum() or c in "-_" else "_" for c in tag)
+        seen[tag] = seen.get(tag, 0) + 1
+        tags.append(tag if seen[tag] == 1 else f"{tag}_{seen[tag]}")
+    return tags
