@@ -49,7 +49,8 @@ class Disturbance:
         try:
             out = self.func(t, nu, params, phase)
         except Exception as exc:
-            raise ValueError(f"disturbance {self.name!r} raised {type(exc).__name__}: {exc}") from exc
+            raise ValueError(f"disturbance {self.name!r} raised "
+                             f"{type(exc).__name__}: {exc}") from exc
         if not isinstance(out, (tuple, list)) or len(out) != 5:
             raise ValueError(f"disturbance {self.name!r} must return (Du, Dv, Dw, Dq, Dr), got "
                              f"{type(out).__name__}"

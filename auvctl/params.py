@@ -91,7 +91,7 @@ class AUVParams:
         vec = np.asarray(vec, dtype=float).ravel()
         if vec.shape != (len(FIELDS),):
             raise ValueError(f"AUVParams vector must have {len(FIELDS)} entries, got {vec.shape}")
-        return cls(**{f: float(v) for f, v in zip(FIELDS, vec)})
+        return cls(**{f: float(v) for f, v in zip(FIELDS, vec, strict=True)})
 
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)
@@ -243,6 +243,7 @@ def make_belief(true: AUVParams, mode: DeviationMode = "paper", seed: int | None
         belief = getattr(true, name) * (1.0 - delta)
         values[name] = belief
         margin = restoring_margin if name == "restoring" else dmax
-        lo.append(belief / (1.0 + margin))
-        hi.append(belief / (1.0 - margin) if margin > 0 else belief)
+        # 1e-12 of slack so the truth stays inside despite the rounding of belief/(1 ∓ δ)
+        lo.append(belief / (1.0 + margin) * (1 - 1e-12))
+        hi.append((belief / (1.0 - margin) if margin > 0 else belief) * (1 + 1e-12))
     return Belief(params=AUVParams(**values), lo=tuple(lo), hi=tuple(hi), mode=mode, seed=seed)

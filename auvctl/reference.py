@@ -26,7 +26,7 @@ def piecewise(t, breaks, pieces):
         raise ValueError(f"piecewise needs len(breaks) + 1 pieces, got {len(pieces)} pieces "
                          f"for {len(breaks)} breaks")
     out = pieces[-1]
-    for b, piece in zip(reversed(breaks), reversed(pieces[:-1])):
+    for b, piece in zip(reversed(breaks), reversed(pieces[:-1]), strict=True):
         out = ca.if_else(t < b, piece, out)
     return out
 
@@ -57,7 +57,8 @@ class Trajectory:
     """
 
     def __init__(self, func: Callable, duration: float, name: str = "custom") -> None:
-        if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration > 0):
+        if not (isinstance(duration, (int, float, np.integer, np.floating))
+                and not isinstance(duration, bool) and math.isfinite(duration) and duration > 0):
             raise ValueError(f"Trajectory.duration must be a finite number > 0 s, got {duration!r}")
         self.func = func
         self.duration = float(duration)
@@ -69,15 +70,17 @@ class Trajectory:
             raise ValueError(f"trajectory function {getattr(func, '__name__', func)!r} "
                              f"raised {type(exc).__name__}: {exc}") from exc
         if not isinstance(out, (tuple, list)) or len(out) != 3:
+            n = len(out) if hasattr(out, "__len__") else "?"
             raise ValueError("trajectory function must return (x_d, y_d, z_d), got "
-                             f"{type(out).__name__} of length {len(out) if hasattr(out, '__len__') else '?'}")
+                             f"{type(out).__name__} of length {n}")
         try:
             pos = ca.vertcat(*[ca.SX(o) for o in out])
         except Exception as exc:
             raise ValueError("trajectory function must return CasADi expressions or numbers: "
                              f"{exc}") from exc
         if pos.shape != (3, 1):
-            raise ValueError(f"trajectory function must return three scalars, got shape {pos.shape}")
+            raise ValueError("trajectory function must return three scalars, got shape "
+                             f"{pos.shape}")
         vel = ca.jacobian(pos, t)
         acc = ca.jacobian(vel, t)
         theta_d, psi_d, U_d = path_angles(vel)

@@ -102,6 +102,11 @@ class Scenario:
         if self.duration < self.dt:
             raise ValueError(f"Scenario.duration ({self.duration}) must be at least dt "
                              f"({self.dt})")
+        if self.duration > self.trajectory.duration + 1e-9:
+            raise ValueError(f"Scenario.duration ({self.duration} s) exceeds the trajectory's "
+                             f"duration ({self.trajectory.duration} s)")
+        # Assumption 1 and a defined ψ_d, checked by sampling before anything runs.
+        self.trajectory.check(max_pitch_deg=self.limits.pitch_max_deg)
 
     @property
     def n_steps(self) -> int:
@@ -119,7 +124,8 @@ class Scenario:
         if trajectory not in PAPER_INITIAL:
             raise ValueError(f"trajectory must be 'combined' or 'helical', got {trajectory!r}")
         duration = overrides.pop("duration", 1000.0)
-        traj = reference.combined(duration) if trajectory == "combined" else reference.helical(duration)
+        make = reference.combined if trajectory == "combined" else reference.helical
+        traj = make(duration)
         true = overrides.pop("true_params", AUVParams.nominal())
         belief = overrides.pop("belief", None) or make_belief(true, deviation, seed)
         x, y, z = PAPER_INITIAL[trajectory]
