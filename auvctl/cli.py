@@ -40,6 +40,7 @@ import inspect
 import itertools
 import math
 import os
+import re
 import secrets
 import sys
 import time
@@ -51,7 +52,7 @@ from . import __version__
 from . import io as run_io
 from .simulator import SimulationError
 
-EXTENSION_MODULES = ("auvctl.montecarlo", "auvctl.bench")
+EXTENSION_MODULES = ("auvctl.reproduce", "auvctl.montecarlo", "auvctl.bench")
 PAPER_TRAJECTORIES = ("combined", "helical")
 DISTURBANCES = ("none", "1", "2")
 MAX_STEPS = 10_000_000        # 1e5 s at 0.01 s: beyond this the logs alone exceed several GB
@@ -293,12 +294,12 @@ def prepare_case(spec: dict) -> Case:
     from . import controllers as ctrl_mod
     from . import disturbance as dist_mod
     from . import reference
-    from .scenarios import Scenario
+    from .scenarios import Limits, Scenario
 
     try:
         spec = run_io.normalize_spec(spec)
-    except ValueError as exc:
-        raise InputError(str(exc)) from None
+    except ValueError as exc:       # name the flag, not the spec key
+        raise InputError(re.sub(r"\bspec\.(\w+)", r"--\1", str(exc))) from None
     notes: list = []
     files: dict = {}
 
@@ -314,6 +315,9 @@ def prepare_case(spec: dict) -> Case:
                          f"{','.join(names)!r}")
     _check_numbers(spec)
 
+    if spec["deviation"] != "random" and spec["seed"] is not None:
+        notes.append(f"--seed {spec['seed']} has no effect with --deviation "
+                     f"{spec['deviation']} (only random deviations are drawn)")
     if spec["deviation"] == "random" and spec["seed"] is None:
         spec["seed"] = secrets.randbelow(2 ** 31)
         notes.append(f"deviation random: drew seed {spec['seed']} (pass --seed "
@@ -344,6 +348,7 @@ def prepare_case(spec: dict) -> Case:
             name = f"{Path(files['trajectory']['path']).stem}.{files['trajectory']['function']}"
             try:
                 traj = reference.Trajectory(func, spec["duration"], name=name)
+                traj.check(max_pitch_deg=Limits().pitch_max_deg)
             except Exception as exc:       # user code: any failure is bad input
                 raise InputError(f"--trajectory: {tval!r}: {_one_line(str(exc))}") from None
             scenario = Scenario.for_trajectory(traj, dist, spec["deviation"], spec["seed"],
@@ -376,7 +381,9 @@ class _Progress:
         self.label, self.total, self.stream = label, total, stream
         self.tty = bool(getattr(stream, "isatty", lambda: False)())
         self.t0 = time.perf_counter()
-        if not self.tty:
+        if self.tty:
+            self(0, total)
+        else:
             self._line(f"auvctl: {label}: simulating {total} steps ...")
 
     def _line(self, text: str) -> None:

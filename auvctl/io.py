@@ -11,6 +11,7 @@ Run folder layout (:func:`save_run`)::
     trajectory_3d.png, position_errors.png, angle_errors.png,
     control_inputs_<controller>.png, parameter_estimates_<controller>.png (DIARC/LARC)
     timeseries_<controller>.npz   t, state, tau, errors, nu_d, internal_<name>, names
+                                  (uncompressed, full resolution)
     metrics.json                  {"case": ..., "runs": [...]} (as ``auvctl simulate --json``)
     config.json                   the CLI-level spec (re-run with ``auvctl simulate --config``),
                                   the scenario, controller gains, versions, simulation path
@@ -119,7 +120,7 @@ def figure_png(fig, dpi: int = 110) -> bytes:
 
 def npz_bytes(arrays: dict) -> bytes:
     buf = _io.BytesIO()
-    np.savez_compressed(buf, **arrays)
+    np.savez(buf, **arrays)      # uncompressed: float64 logs shrink ~20 % at 25x the time
     return buf.getvalue()
 
 

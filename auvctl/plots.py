@@ -120,6 +120,17 @@ def _axes(ax, fig, n: int, figsize, **subplots_kw):
     return fig, list(axes)
 
 
+def _min_z_span(ax, ref: np.ndarray, states: list, fraction: float = 0.25) -> None:
+    """Keep the depth axis at least ``fraction`` of the horizontal extent, so a constant-depth
+    path (Eq. 33) is not drawn as centimetre ripples blown up to the full axis."""
+    pts = np.vstack([ref] + [s[:, :3] for s in states])
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    span = max(hi[0] - lo[0], hi[1] - lo[1])
+    if hi[2] - lo[2] < fraction * span:
+        mid, half = 0.5 * (lo[2] + hi[2]), 0.5 * fraction * span
+        ax.set_zlim(mid - half, mid + half)
+
+
 def _break_wraps(e: np.ndarray) -> np.ndarray:
     """Angle columns (3, 4) with NaN where the wrapped angle jumps by more than 180°, so the
     plot shows a break instead of a vertical line across the axes."""
@@ -183,6 +194,7 @@ def trajectory_3d(results, trajectory, ax=None, fig=None, max_points: int = MAX_
         ax.plot(s[:, 0], s[:, 1], s[:, 2], color=_colour(r, i), linewidth=1.0, label=_label(r))
     ax.scatter([ref[0, 0]], [ref[0, 1]], [ref[0, 2]], color="black", marker="o", s=18,
                label="reference start")
+    _min_z_span(ax, ref, [r.state for r in results])
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.set_zlabel("z [m] (down)")
@@ -324,7 +336,7 @@ def _truth_and_bounds(result, scenario):
 
 
 def parameter_estimates(result, scenario=None, ax=None, fig=None,
-                        max_points: int = MAX_POINTS):
+                        max_points: int = MAX_POINTS // 5):
     """DIARC's estimates θ̂_1..3 against the true lumped parameters and the bounds of Ω_θ.
 
     One small subplot per parameter θ11…θ34 (Eq. 21: θ1 = [m22, m33, Xu, Xu|u|, m11],

@@ -271,7 +271,9 @@ _LOOPS: dict = {}
 
 
 def _loop_for(scenario: Scenario, law, path: str = "auto") -> Loop:
-    key = (id(scenario.trajectory.func), scenario.trajectory.name, id(scenario.disturbance.func),
+    # The functions themselves (not their ids) are in the key: it keeps them alive, so a
+    # later function can never reuse the id of a collected one and get the wrong loop.
+    key = (scenario.trajectory.func, scenario.trajectory.name, scenario.disturbance.func,
            len(scenario.disturbance.phase), repr(law.to_dict()), type(law).__name__,
            repr(scenario.kinematics), scenario.dt, scenario.limits.tau_max, path)
     if key not in _LOOPS:

@@ -1,0 +1,175 @@
+"""Figures from results: the right axes and lines, no pyplot side effects."""
+
+from __future__ import annotations
+
+import inspect
+import subprocess
+import sys
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+from matplotlib.figure import Figure  # noqa: E402
+
+from auvctl import Scenario, plots, simulate  # noqa: E402
+from auvctl.params import lumped  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def case():
+    scenario = Scenario.paper("helical", 1, "paper", duration=110.0, dt=0.05)
+    kw = {"path": "vm"} if "path" in inspect.signature(simulate).parameters else {}
+    results = [simulate(scenario, c, **kw) for c in ("ismc", "diarc")]
+    return scenario, results
+
+
+@pytest.fixture(autouse=True)
+def _close_figures(monkeypatch):
+    def no_show(*a, **k):
+        raise AssertionError("plots must never call plt.show()")
+
+    monkeypatch.setattr(plt, "show", no_show)
+    yield
+    plt.close("all")
+
+
+def test_importing_plots_does_not_import_pyplot():
+    code = "import sys, auvctl.plots; print('matplotlib.pyplot' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout
+    assert out.strip() == "False"
+
+
+def test_trajectory_3d(case):
+    scenario, results = case
+    fig = plots.trajectory_3d(results, scenario.trajectory)
+    assert isinstance(fig, Figure)
+    (ax,) = fig.axes
+    assert len(ax.lines) == 1 + len(results)          # reference + one per controller
+    assert ax.zaxis_inverted()                        # z is down
+    labels = [ln.get_label() for ln in ax.lines]
+    assert labels == ["reference", "ISMC", "DIARC"]
+    assert "helical" in ax.get_title()
+    assert ax.get_zlabel().startswith("z [m]")
+    # reference drawn from the original trajectory
+    x, y, z = ax.lines[0].get_data_3d()
+    np.testing.assert_allclose(z[0], scenario.trajectory.position(0.0)[2])
+    # a Scenario works in place of the trajectory
+    assert isinstance(plots.trajectory_3d(results[0], scenario), Figure)
+
+
+def test_position_errors(case):
+    _, results = case
+    fig = plots.position_errors(results)
+    assert len(fig.axes) == 3
+    for ax in fig.axes:
+        assert len(ax.lines) == 2
+        for ln in ax.lines:
+            assert np.min(ln.get_xdata()) >= 100.0 - 1e-9
+    assert fig.axes[0].get_ylabel().endswith("[m]")
+    assert fig.axes[-1].get_xlabel() == "t [s]"
+    assert "helical" in fig.get_suptitle()
+
+
+def test_angle_errors_in_degrees(case):
+    _, results = case
+    fig = plots.angle_errors(results)
+    assert len(fig.axes) == 2
+    for ax in fig.axes:
+        assert len(ax.lines) == 2
+        assert "[deg]" in ax.get_ylabel()
+        for ln in ax.lines:
+            y = np.asarray(ln.get_ydata(), dtype=float)
+            assert np.nanmax(np.abs(y)) <= 180.0
+    # θ_e line equals the result's error in degrees (up to wrap breaks)
+    y = np.asarray(fig.axes[0].lines[0].get_ydata(), dtype=float)
+    r = results[0]
+    mask = r.t >= 100.0 - 1e-9
+    ref = np.degrees(r.errors[mask, 3])
+    ok = np.isfinite(y)
+    np.testing.assert_allclose(y[ok], ((ref + 180) % 360 - 180)[: len(y)][ok], atol=1e-9)
+
+
+def test_control_inputs_with_limit_lines(case):
+    scenario, results = case
+    fig = plots.control_inputs(results[1], scenario.limits)
+    assert len(fig.axes) == 3
+    tm = scenario.limits.tau_max
+    expected = ((0.0, tm[0]), (-tm[1], tm[1]), (-tm[2], tm[2]))
+    for ax, bounds in zip(fig.axes, expected, strict=True):
+        assert len(ax.lines) == 3                          # input + two limit lines
+        limit_lines = [ln for ln in ax.lines if ln.get_linestyle() == "--"]
+        assert sorted(ln.get_ydata()[0] for ln in limit_lines) == list(bounds)
+    assert fig.axes[0].get_ylabel().endswith("[N]")
+    assert fig.axes[1].get_ylabel().endswith("[N·m]")
+    assert "DIARC" in fig.get_suptitle()
+    # the limits default to the ones recorded with the result
+    assert len(plots.control_inputs(results[0]).axes) == 3
+
+
+def test_parameter_estimates(case):
+    scenario, results = case
+    fig = plots.parameter_estimates(results[1], scenario)
+    assert len(fig.axes) == 14
+    truth = [v for th in lumped(scenario.true_params) for v in th]
+    lo, hi = scenario.belief.theta_bounds()
+    lo, hi = np.concatenate(lo), np.concatenate(hi)
+    for k, ax in enumerate(fig.axes):
+        assert len(ax.lines) == 4                          # estimate, true, two bounds
+        i, j = (0, k) if k < 5 else ((1, k - 5) if k < 10 else (2, k - 10))
+        assert f"theta_{{{i + 1}{j + 1}}}" in ax.get_title()
+        consts = sorted(ln.get_ydata()[0] for ln in ax.lines[1:])
+        np.testing.assert_allclose(consts, sorted([truth[k], lo[k], hi[k]]))
+        est = ax.lines[0].get_ydata()
+        assert np.all(est >= lo[k] - 1e-6) and np.all(est <= hi[k] + 1e-6)
+    assert "m_{33}-m_{11}" in fig.axes[5].get_title()
+    assert "z_G W-z_B B" in fig.axes[8].get_title()
+    # the recorded scenario works as the source of truth and bounds
+    assert len(plots.parameter_estimates(results[1]).axes) == 14
+    with pytest.raises(ValueError, match="parameter estimates"):
+        plots.parameter_estimates(results[0], scenario)   # ISMC has no θ̂
+
+
+def test_given_axes_and_figure_are_used(case):
+    _, results = case
+    fig, axes = plt.subplots(3, 1)
+    assert plots.position_errors(results, ax=axes) is fig
+    fig2 = plt.figure()
+    assert plots.angle_errors(results, fig=fig2) is fig2 and len(fig2.axes) == 2
+    with pytest.raises(ValueError, match="3 Axes"):
+        plots.position_errors(results, ax=axes[:2])
+    ax3 = plt.figure().add_subplot(projection="3d")
+    assert plots.trajectory_3d(results, case[0].trajectory, ax=ax3) is ax3.figure
+    with pytest.raises(ValueError, match="3-D"):
+        plots.trajectory_3d(results, case[0].trajectory, ax=axes[0])
+
+
+def test_long_series_are_decimated(case):
+    _, results = case
+    fig = plots.control_inputs(results[0], max_points=100)
+    n = len(results[0].t)
+    assert len(fig.axes[0].lines[0].get_xdata()) == len(range(0, n, int(np.ceil(n / 100))))
+    assert len(fig.axes[0].lines[0].get_xdata()) <= 100
+
+
+def test_standard_figures(case):
+    scenario, results = case
+    figs = plots.standard_figures(results, scenario)
+    assert set(figs) == {"trajectory_3d", "position_errors", "angle_errors",
+                         "control_inputs_ismc", "control_inputs_diarc",
+                         "parameter_estimates_diarc"}
+    assert all(isinstance(f, Figure) for f in figs.values())
+
+
+def test_bad_arguments(case):
+    scenario, results = case
+    with pytest.raises(ValueError, match="empty"):
+        plots.position_errors([])
+    with pytest.raises(ValueError, match="SimResult"):
+        plots.angle_errors([1, 2])
+    with pytest.raises(ValueError, match="one result"):
+        plots.control_inputs(results, scenario.limits)
