@@ -66,7 +66,8 @@ def ls_update(theta_hat, Gamma, psi_f, tau_f, lo, hi, rate_max, nu_norm, alpha_f
     nu_norm : float
         ν_i of Eqs. 29–30, a normalisation constant.
     rho_max : float
-        ρ_M of Eq. 30; λ_max(Γ) ≤ ρ_M is enforced through trace(Γ) ≤ ρ_M (trace ≥ λ_max).
+        ρ_M of Eq. 30; the update runs only while trace(Γ_k) ≤ ρ_M (trace ≥ λ_max), so
+        λ_max stays below ρ_M up to one step's growth α·dt.
 
     Returns
     -------

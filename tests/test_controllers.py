@@ -98,6 +98,8 @@ def test_gain_validation_names_the_field():
         ISMCGains(lam=0.0)
     with pytest.raises(ValueError, match="needs 3 values"):
         DIARCGains(eps=(1.0, 2.0))
+    with pytest.raises(ValueError, match="DIARCGains.nu "):
+        DIARCGains(nu=(10.0, 0.0, 10.0))
 
 
 def test_estimates_move_toward_truth_without_disturbance():

@@ -32,10 +32,15 @@ class DIARCGains:
     """The paper's DIARC gains (Section 4) and the values it leaves out.
 
     Not in the paper, chosen here: ``D_max`` (covers Disturbances 1 and 2 for u ≤ 2 m/s,
-    |q|, |r| ≤ 0.5 rad/s), ``rho_M`` = 1000 (bound on trace Γ_i, which bounds λ_max),
-    ``tau_f`` = 0.2 s (regression filter, well above dt and below the vehicle's time
+    |q|, |r| ≤ 0.5 rad/s), ``rho_M`` = 1000 (Eq. 30's bound, tested on trace Γ_i ≥ λ_max
+    before each step, so one step can overshoot it by α_i·dt·trace Γ_i), ``tau_f`` = 0.2 s (regression filter, well above dt and below the vehicle's time
     constants of several seconds), ``adapt`` (False freezes θ̂ at the belief and d̂ at 0:
-    the fixed-model law).
+    the fixed-model law). ``nu`` must be > 0: with ν_i = 0 the explicit covariance step can
+    make Γ indefinite.
+
+    With the paper's α, ν and Γ(0), Γ_i grows to trace ρ_M within seconds and Eq. 30 then
+    freezes it, so the estimator acts as a fixed-gain normalised gradient that tracks the
+    disturbance through θ̂ rather than converging to θ (see README, "DIARC").
     """
 
     k: tuple = (2.0, 90.0, 12.5)                 # k_su, k_sq, k_sr
@@ -56,7 +61,7 @@ class DIARCGains:
         for name in ("k", "eps", "dc_max", "nu", "alpha", "gamma0", "rate_max", "gamma_dc",
                      "rate_max_dc", "D_max", "rho_M"):
             vals = check_positive("DIARCGains", name, getattr(self, name),
-                                  allow_zero=name in ("dc_max", "nu", "alpha", "D_max"))
+                                  allow_zero=name in ("dc_max", "alpha", "D_max"))
             if len(vals) != 3:
                 raise ValueError(f"DIARCGains.{name} needs 3 values (surge, pitch, yaw), "
                                  f"got {getattr(self, name)!r}")
