@@ -93,6 +93,7 @@ def _base_from_payload(payload: bytes) -> Scenario:
 def _run_sample(base: Scenario, draws: dict, controllers, path: str) -> dict:
     """Run every controller on one sample; small, picklable per-controller records."""
     from .simulator import SimulationError, simulate
+    t_begin = time.time()
     scn = sample_scenario(base, draws)
     out = {}
     for name in controllers:
@@ -109,7 +110,7 @@ def _run_sample(base: Scenario, draws: dict, controllers, path: str) -> dict:
                        violations={k: v["count"] for k, v in res.violations.items()},
                        path=res.info["path"])
         out[name] = rec
-    return {"draws": draws, "results": out}
+    return {"draws": draws, "results": out, "span": (t_begin, time.time())}
 
 
 def _init_worker(payload: bytes, env: dict, controllers, path: str) -> None:
@@ -157,14 +158,15 @@ def _payload(base: Scenario) -> bytes:
 
 
 def _warm_cache(base: Scenario, controllers, path: str) -> list:
-    """Compile every controller's chunk at once (compilers run concurrently)."""
+    """Compile every controller's loop at once (the compilers run concurrently)."""
     from . import controllers as ctrl_mod
-    from .compiled import compile_many
-    from .simulator import CHUNK, build_chunk, build_step
+    from .compiled import compile_sources, loop_source
+    from .simulator import CHUNK, Loop
     if path == "vm":
         return []
-    fns = [build_chunk(build_step(base, ctrl_mod.make(c)), CHUNK) for c in controllers]
-    return [info for _, info in compile_many(fns, strict=path == "compiled")]
+    sources = [loop_source(Loop(base, ctrl_mod.make(c), compile="vm").step, CHUNK)
+               for c in controllers]
+    return [info for _, info in compile_sources(sources, strict=path == "compiled")]
 
 
 def _cache_env() -> dict:
@@ -307,8 +309,6 @@ class MonteCarloResult:
         fig = plot_box(self)
         buf = io.BytesIO()
         fig.savefig(buf, format="png", dpi=120)
-        import matplotlib.pyplot as plt
-        plt.close(fig)
         _atomic_write(paths["png"], buf.getvalue())
         return {k: str(v) for k, v in paths.items()}
 
@@ -333,11 +333,10 @@ def plot_box(result: MonteCarloResult, ax=None, metric: str = "total_mae"):
     """
     if metric not in ("total_mae", "total_mse"):
         raise ValueError(f"metric must be 'total_mae' or 'total_mse', got {metric!r}")
-    import matplotlib
-    if ax is None:
-        matplotlib.use("Agg", force=False) if matplotlib.get_backend() == "" else None
-        import matplotlib.pyplot as plt
-        fig, ax = plt.subplots(figsize=(1.8 + 1.4 * len(result.controllers), 4.0))
+    if ax is None:              # a bare Figure: no pyplot state, renders with Agg
+        from matplotlib.figure import Figure
+        fig = Figure(figsize=(1.8 + 1.4 * len(result.controllers), 4.0))
+        ax = fig.add_subplot()
     else:
         fig = ax.figure
     data = getattr(result, metric)
@@ -349,6 +348,9 @@ def plot_box(result: MonteCarloResult, ax=None, metric: str = "total_mae"):
         failed = int(np.sum(~np.isfinite(x)))
         labels.append(c.upper() + (f"\n({failed} failed)" if failed else ""))
     ax.boxplot(values, whis=(5, 95), showmeans=False)
+    finite = np.concatenate([v[np.isfinite(v)] for v in values])
+    if finite.size and finite.min() > 0 and finite.max() / finite.min() > 50:
+        ax.set_yscale("log")       # a few diverging samples would flatten the boxes
     ax.set_xticks(range(1, len(labels) + 1), labels)
     unit = "m + deg" if metric == "total_mae" else "m² + deg²"
     ax.set_ylabel(f"{'Total MAE' if metric == 'total_mae' else 'Total MSE'} ({unit})")
@@ -496,10 +498,18 @@ def run_montecarlo(base: Scenario, controllers=("ismc", "diarc"), runs: int = 10
                                      initargs=(payload, _cache_env(), controllers,
                                                path)) as pool:
                 futs = [pool.submit(_pool_task, payload, d, controllers, path) for d in draws]
-                for fut in as_completed(futs):
-                    _got(fut.result())
+                try:
+                    for fut in as_completed(futs):
+                        _got(fut.result())
+                except BaseException:
+                    for fut in futs:       # do not wait for the rest of a failed study
+                        fut.cancel()
+                    raise
     info["wall_s"] = time.perf_counter() - t0
     info["samples_per_s"] = runs / info["wall_s"]
+    # time from the first sample's start to the last one's end (excludes pool start-up)
+    info["compute_span_s"] = (max(r["span"][1] for r in records)
+                              - min(r["span"][0] for r in records))
     return _assemble(base, controllers, runs, seed, records, info)
 
 
@@ -551,7 +561,7 @@ class _Bar:
                               f"{done}/{total} {now - self.t0:6.1f} s")
             self.stream.flush()
         if done == total:
-            self.stream.write(("\n" if self.tty else "") if self.tty else
+            self.stream.write("\n" if self.tty else
                               f"{self.label}: {done}/{total} samples in {now - self.t0:.1f} s\n")
             self.stream.flush()
 

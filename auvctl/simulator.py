@@ -160,8 +160,9 @@ class Loop:
         phases and the initial state stay numeric inputs, so one Loop serves all of them.
     law : DynamicsLaw
     compile : {"auto", "compiled", "vm"}
-        ``"auto"`` (default): the ``CHUNK``-step chunk is generated as C, compiled and cached
-        on disk (:mod:`auvctl.compiled`) if a C compiler works, else CasADi's VM is used with a
+        ``"auto"`` (default): the ``CHUNK``-step chunk is generated as C (the step from
+        CasADi's CodeGenerator inside a C loop kernel, :func:`auvctl.compiled.compile_loop`),
+        compiled and cached on disk if a C compiler works, else CasADi's VM is used with a
         one-line warning. ``"compiled"``: as auto but a failed compile raises
         :class:`auvctl.compiled.CompileError`. ``"vm"``: CasADi's virtual machine only.
 
@@ -188,17 +189,20 @@ class Loop:
     def __init__(self, scenario: Scenario, law, compile: str = "auto") -> None:
         if compile not in self.PATHS:
             raise ValueError(f"Loop compile/path must be one of {self.PATHS}, got {compile!r}")
+        from .compiled import compile_loop, cse_function
         self.law = law
         t0 = time.perf_counter()
-        self.step = build_step(scenario, law)
+        # common subexpressions merged: bit-identical results, ≈ 1.4× faster on the VM
+        self.step = cse_function(build_step(scenario, law))
         self._chunks: dict[int, ca.Function] = {}
         self.build_time = time.perf_counter() - t0
         self.path = "casadi-vm"
         self.compile_info: dict = {"path": "casadi-vm", "requested": compile}
         self._compiled: ca.Function | None = None
         if compile != "vm":
-            from .compiled import compile_function
-            fn, info = compile_function(self.chunk(CHUNK), strict=compile == "compiled")
+            # generated step + a C loop kernel with build_chunk(step, CHUNK)'s signature and
+            # results (auvctl.compiled), cached on disk
+            fn, info = compile_loop(self.step, CHUNK, strict=compile == "compiled")
             self.compile_info = {**info, "requested": compile}
             if info["path"] == "compiled":
                 self._compiled = fn
@@ -282,7 +286,7 @@ def _loop_for(scenario: Scenario, law, path: str = "auto") -> Loop:
 
 
 def _raise_nonfinite(t: float, last_log: np.ndarray) -> None:
-    state = ", ".join(f"{n}={v:.4g}" for n, v in zip(model.STATE_NAMES, last_log[:10]))
+    state = ", ".join(f"{n}={v:.4g}" for n, v in zip(model.STATE_NAMES, last_log[:10], strict=True))
     raise SimulationError(
         f"non-finite value at t = {t:.2f} s; last finite state: {state}. Likely cause: the "
         "vehicle left the region where the laws are defined (|θ| → 90°, or speed → 0 so "

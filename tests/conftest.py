@@ -93,3 +93,16 @@ def eq33() -> RefTranscription:
 @pytest.fixture(scope="session")
 def eq36() -> RefTranscription:
     return RefTranscription("helical", _eq36, ())
+
+
+@pytest.fixture(autouse=True, scope="session")
+def _private_compile_cache(tmp_path_factory):
+    """Compiled loops go to a session cache, never to the user's ~/.cache/auvctl."""
+    import os
+    old = os.environ.get("AUVCTL_CACHE_DIR")
+    os.environ["AUVCTL_CACHE_DIR"] = str(tmp_path_factory.mktemp("auvctl-cache"))
+    yield
+    if old is None:
+        os.environ.pop("AUVCTL_CACHE_DIR", None)
+    else:
+        os.environ["AUVCTL_CACHE_DIR"] = old

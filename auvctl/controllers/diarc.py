@@ -33,8 +33,9 @@ class DIARCGains:
 
     Not in the paper, chosen here: ``D_max`` (covers Disturbances 1 and 2 for u ≤ 2 m/s,
     |q|, |r| ≤ 0.5 rad/s), ``rho_M`` = 1000 (Eq. 30's bound, tested on trace Γ_i ≥ λ_max
-    before each step, so one step can overshoot it by α_i·dt·trace Γ_i), ``tau_f`` = 0.2 s (regression filter, well above dt and below the vehicle's time
-    constants of several seconds), ``adapt`` (False freezes θ̂ at the belief and d̂ at 0:
+    before each step, so one step can overshoot it by α_i·dt·trace Γ_i), ``tau_f`` = 0.2 s
+    (regression filter, well above dt and below the vehicle's time constants of several
+    seconds), ``adapt`` (False freezes θ̂ at the belief and d̂ at 0:
     the fixed-model law). ``nu`` must be > 0: with ν_i = 0 the explicit covariance step can
     make Γ indefinite.
 
