@@ -95,6 +95,13 @@ def _split(vec, sizes):
     return out
 
 
+def saturate(tau_cmd, tau_max):
+    """Assumption 2: 0 ≤ τ1 ≤ τ1max, |τ2| ≤ τ2max, |τ3| ≤ τ3max (thrust cannot reverse)."""
+    return ca.vertcat(ca.fmin(ca.fmax(tau_cmd[0], 0), tau_max[0]),
+                      ca.fmin(ca.fmax(tau_cmd[1], -tau_max[1]), tau_max[1]),
+                      ca.fmin(ca.fmax(tau_cmd[2], -tau_max[2]), tau_max[2]))
+
+
 def build_step(scenario: Scenario, law) -> ca.Function:
     """The closed-loop step ``(z, t, ilc, world) -> (z_next, log)`` as an SX Function."""
     nc = law.state_size()
@@ -119,10 +126,7 @@ def build_step(scenario: Scenario, law) -> ca.Function:
                      theta_lo=tuple(_split(lo, (5, 5, 4))),
                      theta_hi=tuple(_split(hi, (5, 5, 4))), dt=scenario.dt)
     tau_cmd = law.control(ctx, c)
-    tm = scenario.limits.tau_max
-    tau = ca.vertcat(ca.fmin(ca.fmax(tau_cmd[0], 0), tm[0]),          # Assumption 2
-                     ca.fmin(ca.fmax(tau_cmd[1], -tm[1]), tm[1]),
-                     ca.fmin(ca.fmax(tau_cmd[2], -tm[2]), tm[2]))
+    tau = saturate(tau_cmd, scenario.limits.tau_max)
     c_next = law.update(ctx, c, tau)
 
     def plant(tt, xx):

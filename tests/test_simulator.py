@@ -3,10 +3,13 @@
 import casadi as ca
 import numpy as np
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
 import auvctl
 from auvctl import Limits, Scenario, SimulationError, simulate
 from auvctl.metrics import errors_in_units
+from auvctl.simulator import saturate
 
 
 def short(traj="helical", dist=1, duration=20.0, **kw):
@@ -102,3 +105,22 @@ def test_public_api_controller_object():
     g = auvctl.DIARCGains(k=(4.0, 90.0, 12.5))
     r = simulate(short(duration=2.0), auvctl.DIARC(g))
     assert r.controller == "diarc" and r.info["controller"]["gains"]["k"][0] == 4.0
+
+
+
+
+finite = st.floats(-1e6, 1e6, allow_nan=False)
+limit = st.floats(1e-3, 1e4, allow_nan=False)
+
+
+@given(st.tuples(finite, finite, finite), st.tuples(limit, limit, limit))
+def test_saturation_property(tau_cmd, tau_max):
+    out = np.array(saturate(ca.DM(tau_cmd), tau_max)).ravel()
+    assert 0.0 <= out[0] <= tau_max[0]
+    assert abs(out[1]) <= tau_max[1] and abs(out[2]) <= tau_max[2]
+    again = np.array(saturate(ca.DM(out), tau_max)).ravel()
+    assert np.array_equal(again, out)                       # idempotent
+    inside = (0 <= tau_cmd[0] <= tau_max[0] and abs(tau_cmd[1]) <= tau_max[1]
+              and abs(tau_cmd[2]) <= tau_max[2])
+    if inside:
+        assert np.array_equal(out, np.array(tau_cmd))
