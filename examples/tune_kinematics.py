@@ -29,6 +29,7 @@ from auvctl import disturbance, reference
 from auvctl.guidance import KinematicsGains
 
 GRID = {"k1": (0.5, 1.0, 2.0, 4.0), "k23": (1.0, 2.0, 3.0, 5.0, 8.0), "delta": (1.0, 2.0, 3.0, 5.0)}
+SMOKE_GRID = {"k1": (4.0,), "k23": (5.0, 8.0), "delta": (1.0,)}
 
 
 def tuning_path(t):
@@ -47,10 +48,10 @@ def tuning_scenario(gains: KinematicsGains, duration: float = 300.0) -> auvctl.S
         initial=(1.5, 1.0, 10.5), kinematics=gains, name="tuning")
 
 
-def score(gains: KinematicsGains) -> dict:
+def score(gains: KinematicsGains, duration: float = 300.0) -> dict:
     row = {"gains": gains.to_dict(), "total_mae": {}, "ok": True}
     for ctrl in ("ismc", "diarc"):
-        sc = tuning_scenario(gains)
+        sc = tuning_scenario(gains, duration)
         try:
             r = auvctl.simulate(sc, controller=ctrl)
         except auvctl.SimulationError as exc:
@@ -70,11 +71,17 @@ def score(gains: KinematicsGains) -> dict:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--out", default="out/tuning")
+    ap.add_argument("--duration", type=float, default=300.0,
+                    help="length of each tuning run, s (metrics need > 100 s)")
+    ap.add_argument("--smoke", action="store_true", help="a two-point grid, for tests")
     args = ap.parse_args(argv)
+    if not 100.0 < args.duration <= 300.0:
+        ap.error(f"--duration must be in (100, 300] s, got {args.duration}")
+    grid = SMOKE_GRID if args.smoke else GRID
     rows = []
-    for k1, k23, delta in itertools.product(GRID["k1"], GRID["k23"], GRID["delta"]):
+    for k1, k23, delta in itertools.product(grid["k1"], grid["k23"], grid["delta"]):
         g = KinematicsGains(k1=k1, k2=k23, k3=k23, delta_y=delta, delta_z=delta)
-        row = score(g)
+        row = score(g, args.duration)
         rows.append(row)
         maes = " ".join(f"{c}={v:8.3f}" for c, v in row["total_mae"].items())
         print(f"k1={k1:<4} k2=k3={k23:<4} Δ={delta:<4} {maes} "
@@ -82,8 +89,8 @@ def main(argv=None) -> int:
     best = min(rows, key=lambda r: r["objective"])
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    (out / "tuning.json").write_text(json.dumps({"grid": GRID, "rows": rows, "best": best},
-                                                indent=1))
+    (out / "tuning.json").write_text(json.dumps({"grid": grid, "duration": args.duration,
+                                                 "rows": rows, "best": best}, indent=1))
     print(json.dumps({"best": best["gains"], "objective": best["objective"],
                       "total_mae": best["total_mae"]}))
     return 0

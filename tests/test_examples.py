@@ -1,0 +1,39 @@
+"""Smoke tests: the example scripts run against the installed package on short horizons."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
+
+
+def run(script, *args, cwd):
+    return subprocess.run([sys.executable, str(EXAMPLES / script), *args], cwd=cwd,
+                          capture_output=True, text=True, timeout=300)
+
+
+def test_tune_kinematics_smoke(tmp_path):
+    p = run("tune_kinematics.py", "--smoke", "--duration", "110", "--out", str(tmp_path),
+            cwd=tmp_path)
+    assert p.returncode == 0, p.stderr
+    best = json.loads(p.stdout)
+    assert set(best["best"]) == {"k1", "k2", "k3", "delta_y", "delta_z"}
+    assert best["best"]["k2"] in (5.0, 8.0)
+    rows = json.loads((tmp_path / "tuning.json").read_text())["rows"]
+    assert len(rows) == 2 and all(set(r["total_mae"]) == {"ismc", "diarc"} for r in rows)
+
+
+def test_tune_kinematics_rejects_short_duration(tmp_path):
+    p = run("tune_kinematics.py", "--duration", "50", cwd=tmp_path)
+    assert p.returncode == 2 and "--duration" in p.stderr
+
+
+def test_custom_vehicle_smoke(tmp_path):
+    p = run("custom_vehicle.py", "--duration", "110", "--out", str(tmp_path / "o"), cwd=tmp_path)
+    assert p.returncode == 0, p.stderr
+    assert "ismc: total MAE" in p.stdout and "diarc: total MAE" in p.stdout
+    files = {f.name for f in (tmp_path / "o").iterdir()}
+    assert {"config.json", "metrics.json", "trajectory_3d.png"} <= files
+    cfg = json.loads((tmp_path / "o" / "config.json").read_text())
+    assert cfg["scenario"]["true_params"]["m11"] == 215.0 * 1.2
