@@ -53,7 +53,9 @@ def score(gains: KinematicsGains, duration: float = 300.0) -> dict:
     for ctrl in ("ismc", "diarc"):
         sc = tuning_scenario(gains, duration)
         try:
-            r = auvctl.simulate(sc, controller=ctrl)
+            # the VM: each grid point bakes other gains into the step, and compiling 2 × 80
+            # C libraries would cost more than it saves
+            r = auvctl.simulate(sc, controller=ctrl, path="vm")
         except auvctl.SimulationError as exc:
             row["ok"], row["reason"] = False, f"{ctrl}: {exc}"
             return row
