@@ -42,6 +42,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .io import _jsonable  # inf/nan → None; numpy → Python
 from .metrics import AXES, T_START
 from .params import make_belief
 from .scenarios import Scenario
@@ -200,21 +201,6 @@ def _stats(x: np.ndarray) -> dict:
     return {"median": _quantile(x, 0.5), "p95": _quantile(x, 0.95), "worst": float(np.max(x)),
             "best": float(np.min(x)),
             "mean": float(np.mean(x)) if np.all(np.isfinite(x)) else math.inf}
-
-
-def _jsonable(obj):
-    """inf/nan → None; numpy → Python."""
-    if isinstance(obj, dict):
-        return {str(k): _jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_jsonable(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return _jsonable(obj.tolist())
-    if isinstance(obj, (np.floating, float)):
-        return float(obj) if math.isfinite(obj) else None
-    if isinstance(obj, np.integer):
-        return int(obj)
-    return obj
 
 
 @dataclass(frozen=True, eq=False)
