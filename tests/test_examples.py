@@ -37,3 +37,16 @@ def test_custom_vehicle_smoke(tmp_path):
     assert {"config.json", "metrics.json", "trajectory_3d.png"} <= files
     cfg = json.loads((tmp_path / "o" / "config.json").read_text())
     assert cfg["scenario"]["true_params"]["m11"] == 215.0 * 1.2
+
+
+def test_diarc_evidence_quick(tmp_path):
+    p = run("diarc_evidence.py", "--quick", "--workers", "1", cwd=tmp_path)
+    assert p.returncode == 0, p.stderr
+    rows = {line[:24].strip(): float(line[24:].split()[0]) for line in p.stdout.splitlines()
+            if line.startswith(("ismc ", "diarc"))}
+    assert set(rows) == {"ismc", "diarc (paper gains)", "diarc, adaptation off",
+                         "diarc, converging LS", "diarc, rho_M = 1e5", "diarc, tau_f = 1 s",
+                         "diarc, d_cmax x 10"}
+    # the fixed-model law lags by metres without its adaptation (README, "Results")
+    assert rows["diarc, adaptation off"] > 2 * rows["diarc (paper gains)"]
+    assert "3. Same Monte Carlo with k2 = k3 = 3" in p.stdout
