@@ -61,6 +61,7 @@ class Trajectory:
                 and not isinstance(duration, bool) and math.isfinite(duration) and duration > 0):
             raise ValueError(f"Trajectory.duration must be a finite number > 0 s, got {duration!r}")
         self.func = func
+        self._passed: set = set()      # parameters of check() calls that passed
         self.duration = float(duration)
         self.name = name
         t = ca.SX.sym("t")
@@ -140,8 +141,12 @@ class Trajectory:
         """Sample the reference and raise ValueError if it is not trackable.
 
         Checks finiteness, |θ_d| ≤ ``max_pitch_deg`` (Assumption 1) and U_d ≥ ``min_speed``
-        (ψ_d is undefined where the horizontal speed vanishes).
+        (ψ_d is undefined where the horizontal speed vanishes). A passed check is remembered,
+        so building many scenarios on one trajectory (a Monte Carlo study) checks it once.
         """
+        key = (dt, max_pitch_deg, min_speed)
+        if key in self._passed:
+            return
         ts = np.arange(0.0, self.duration, dt)
         pos = self.position(ts)
         vel = self.velocity(ts)
@@ -159,6 +164,7 @@ class Trajectory:
         if pitch[k] > max_pitch_deg:
             raise ValueError(f"trajectory {self.name!r} needs |θ_d| = {pitch[k]:.1f}° at "
                              f"t = {ts[k]:.2f} s, beyond the ±{max_pitch_deg:.0f}° of Assumption 1")
+        self._passed.add(key)
 
 
 def _combined(t):
