@@ -97,7 +97,8 @@ def eq36() -> RefTranscription:
 
 @pytest.fixture(autouse=True, scope="session")
 def _private_compile_cache(tmp_path_factory):
-    """Compiled loops go to a session cache, never to the user's ~/.cache/auvctl."""
+    """Compiled loops go to one session cache, never to the user's ~/.cache/auvctl (tests of
+    the compiled path and of Monte Carlo workers, which inherit the variable, rely on it)."""
     import os
     old = os.environ.get("AUVCTL_CACHE_DIR")
     os.environ["AUVCTL_CACHE_DIR"] = str(tmp_path_factory.mktemp("auvctl-cache"))

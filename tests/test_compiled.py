@@ -16,15 +16,6 @@ from auvctl.simulator import CHUNK, Loop, simulate
 needs_cc = pytest.mark.skipif(compiled.compiler() is None, reason="no C compiler")
 
 
-@pytest.fixture(scope="module", autouse=True)
-def _cache(tmp_path_factory):
-    """One fresh compile cache for the session's auvctl tests (not the user's)."""
-    folder = tmp_path_factory.getbasetemp() / "auvctl-cache"
-    with pytest.MonkeyPatch.context() as mp:
-        mp.setenv("AUVCTL_CACHE_DIR", str(folder))
-        yield folder
-
-
 def _assert_close(a, b, rtol=1e-9):
     """Relative agreement; the absolute floor rtol × max|b| covers zero crossings."""
     a, b = np.asarray(a), np.asarray(b)

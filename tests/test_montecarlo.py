@@ -17,14 +17,6 @@ from auvctl.scenarios import Scenario
 BASE = dict(trajectory="helical", disturbance=1, duration=120.0, dt=0.02)
 
 
-@pytest.fixture(scope="module", autouse=True)
-def _cache(tmp_path_factory):
-    folder = tmp_path_factory.getbasetemp() / "auvctl-cache"
-    with pytest.MonkeyPatch.context() as mp:
-        mp.setenv("AUVCTL_CACHE_DIR", str(folder))
-        yield folder
-
-
 @pytest.fixture(scope="module")
 def base():
     return Scenario.paper(**BASE)
