@@ -10,8 +10,9 @@ One step (a sample of dt):
 
 The carried vector is z = [x (10), τ_prev (3), controller state]. What varies between runs
 of one scenario family — true parameters, belief, bounds, disturbance phases — is a numeric
-input (``world``), not a rebuild. Chunks of ``CHUNK`` steps run through ``mapaccum``; Python
-only moves preallocated blocks between chunks.
+input (``world``), not a rebuild. Chunks of ``CHUNK`` steps run as compiled C (the generated
+step inside a C loop, :mod:`auvctl.compiled`) or, without a compiler, through ``mapaccum`` on
+CasADi's VM; Python only moves preallocated blocks between chunks.
 """
 
 from __future__ import annotations
@@ -33,9 +34,9 @@ from .scenarios import Scenario
 CHUNK = 1000
 N_ILC = 9
 N_THETA = 14
-LOG_FIXED = ("x", "y", "z", "theta", "psi", "u", "v", "w", "q", "r",
-             "tau1", "tau2", "tau3", "x_e", "y_e", "z_e", "theta_e", "psi_e",
-             "u_d", "q_d", "r_d")
+# Layout of one logged sample: state, applied τ, errors (Eq. 5, 9), ν_d, controller internals
+LOG_STATE, LOG_TAU, LOG_ERR, LOG_NU_D = slice(0, 10), slice(10, 13), slice(13, 18), slice(18, 21)
+LOG_INTERNALS = slice(21, None)
 
 
 class SimulationError(RuntimeError):
@@ -352,18 +353,19 @@ def simulate(scenario: Scenario, controller="ismc", ilc: np.ndarray | None = Non
     t_built = time.perf_counter()
     t, log = loop.run(scenario, ilc, progress)
     wall = time.perf_counter() - t_built
-    state = log[:, 0:10]
+    state = log[:, LOG_STATE]
     viol = violations(t, state, scenario.limits)
     if strict:
         for name, v in viol.items():
             if v["count"]:
                 raise SimulationError(f"bound on {name} violated first at t = {v['first_t']:.2f} s "
                                       f"({v['count']} samples); strict mode stops the run")
-    errors = log[:, 13:18]
+    errors = log[:, LOG_ERR]
     metrics = compute(t, errors, t_start) if t[-1] >= t_start else None
     return SimResult(
-        controller=law.name, scenario=scenario.to_dict(), t=t, state=state, tau=log[:, 10:13],
-        errors=errors, nu_d=log[:, 18:21], internals=law.unpack(log[:, 21:]), metrics=metrics,
+        controller=law.name, scenario=scenario.to_dict(), t=t, state=state, tau=log[:, LOG_TAU],
+        errors=errors, nu_d=log[:, LOG_NU_D], internals=law.unpack(log[:, LOG_INTERNALS]),
+        metrics=metrics,
         violations=viol, iteration=iteration,
         info={"path": loop.path, "build_s": t_built - t0, "run_s": wall,
               "controller": law.to_dict(), "compile": dict(loop.compile_info)})
