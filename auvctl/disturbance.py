@@ -76,7 +76,9 @@ class Disturbance:
         from .params import ParamSymbols
         ts = ca.SX.sym("t")
         nus = ca.SX.sym("nu", 5)
-        f = ca.Function("D", [ts, nus], [self.expr(ts, nus, ParamSymbols(params.to_vector()))])
+        f = ca.Function("disturbance", [ts, nus],
+                        [self.expr(ts, nus, ParamSymbols(params.to_vector()))],
+                        ["t", "nu"], ["D"])
         return f(float(t), np.asarray(nu, dtype=float)).full().ravel()
 
 
