@@ -137,22 +137,35 @@ def _dask_task(payload: bytes, draws: dict, controllers, path: str) -> dict:
     return _run_sample(_base_from_payload(payload), draws, controllers, path)
 
 
+USER_MODULE_PREFIX = "_auvctl_user_"   # auvctl.cli names the modules it loads from files
+
+
 def _payload(base: Scenario) -> bytes:
-    try:
-        data = pickle.dumps(base)
-        pickle.loads(data)
-        return data
-    except Exception as exc:
-        first = exc
+    # Modules loaded from FILE.py by the CLI exist only in this process: workers cannot import
+    # them, so their functions must travel by value (cloudpickle).
+    user_modules = [m for name, m in list(sys.modules.items())
+                    if name.startswith(USER_MODULE_PREFIX)]
+    first = None
+    if not user_modules:
+        try:
+            data = pickle.dumps(base)
+            pickle.loads(data)
+            return data
+        except Exception as exc:
+            first = exc
     try:
         import cloudpickle
     except ImportError:
         cloudpickle = None
     if cloudpickle is not None:
         try:
+            for module in user_modules:
+                cloudpickle.register_pickle_by_value(module)
             return cloudpickle.dumps(base)
-        except Exception:
-            pass
+        except Exception as exc:
+            first = first or exc
+    elif first is None:
+        first = "functions from FILE.py need cloudpickle (pip install 'auvctl[dask]')"
     raise ValueError(f"the base scenario cannot be sent to worker processes ({first}); its "
                      "trajectory or disturbance function must be defined at module level "
                      "(or be picklable by cloudpickle); otherwise use workers=1")
@@ -572,10 +585,6 @@ def _parse_args(args) -> dict:
            "duration": num("duration", args.duration, float, 0, strict=True),
            "dt": num("dt", args.dt, float, 0, strict=True)}
     out["controllers"] = tuple(c.strip().lower() for c in args.controllers.split(",") if c.strip())
-    if args.trajectory not in ("combined", "helical"):
-        raise ValueError(f"--trajectory must be combined or helical, got {args.trajectory!r}")
-    if args.disturbance not in ("none", "1", "2"):
-        raise ValueError(f"--disturbance must be none, 1 or 2, got {args.disturbance!r}")
     if args.path not in PATHS:
         raise ValueError(f"--path must be one of {', '.join(PATHS)}, got {args.path!r}")
     if args.scheduler is not None and "://" not in args.scheduler:
@@ -599,12 +608,20 @@ def _format_table(res: MonteCarloResult) -> str:
     return "\n".join(lines)
 
 
+def _base_scenario(args, opts) -> Scenario:
+    """The study's base case, built and validated exactly as ``auvctl simulate`` builds it."""
+    from .cli import prepare_case
+    spec = {"trajectory": args.trajectory, "disturbance": args.disturbance,
+            "controller": list(opts["controllers"]), "duration": opts["duration"],
+            "dt": opts["dt"], "deviation": "paper", "seed": None, "initial": None,
+            "strict": False}
+    return prepare_case(spec).scenario
+
+
 def _cli(args) -> int:
     try:
         opts = _parse_args(args)
-        base = Scenario.paper(args.trajectory,
-                              None if args.disturbance == "none" else int(args.disturbance),
-                              duration=opts["duration"], dt=opts["dt"])
+        base = _base_scenario(args, opts)
     except ValueError as exc:
         print(f"auvctl montecarlo: {exc}", file=sys.stderr)
         return 2
@@ -643,9 +660,10 @@ def register(subparsers) -> argparse.ArgumentParser:
     """Add the ``montecarlo`` subcommand to an argparse ``subparsers`` object."""
     p = subparsers.add_parser(
         "montecarlo", help="compare controllers over random beliefs, phases and starts",
-        description="Monte Carlo study on one of the paper's cases: each sample draws a random "
-                    "belief (±10 %% inertia, ±30 %% other), random disturbance phases and a "
-                    "±1 m initial offset; every controller runs on the same samples.")
+        description="Monte Carlo study on a paper case or your own trajectory/disturbance: "
+                    "each sample draws a random belief (±10 % inertia, ±30 % other), random "
+                    "disturbance phases and a ±1 m initial offset; every controller runs on the "
+                    "same samples.")
     p.add_argument("--runs", default="100", help="number of samples (default 100)")
     p.add_argument("--seed", default="0", help="study seed (default 0)")
     p.add_argument("--controllers", default="ismc,diarc",
@@ -653,11 +671,16 @@ def register(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--workers", default=None,
                    help="local worker processes (default: all available cores)")
     p.add_argument("--scheduler", default=None, help="Dask scheduler tcp://HOST:PORT")
-    p.add_argument("--trajectory", default="helical", help="combined or helical (default)")
-    p.add_argument("--disturbance", default="1", help="none, 1 (default) or 2")
+    p.add_argument("--trajectory", default="helical",
+                   help="combined, helical (default) or FILE.py:FUNC as in 'auvctl simulate'")
+    p.add_argument("--disturbance", default="1",
+                   help="none, 1 (default), 2 or FILE.py:FUNC as in 'auvctl simulate' (user "
+                        "functions reach worker processes through cloudpickle, which comes "
+                        "with the dask extra; otherwise use --workers 1)")
     p.add_argument("--duration", default="1000", help="seconds (default 1000)")
     p.add_argument("--dt", default="0.01", help="sample time, s (default 0.01)")
-    p.add_argument("--path", default="auto", help="auto (default), compiled or vm")
+    p.add_argument("--sim-path", "--path", dest="path", default="auto",
+                   help="auto (default), compiled or vm, as in 'auvctl simulate'")
     p.add_argument("--out", default=None,
                    help="folder for montecarlo.json, montecarlo_samples.csv, montecarlo_box.png")
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")

@@ -132,6 +132,22 @@ def test_cli_json_and_out(tmp_path, capsys, serial):
     assert not [p for p in folder.iterdir() if p.name.startswith(".")]
 
 
+def test_cli_user_trajectory_file_reaches_workers(tmp_path, capsys):
+    """A trajectory from FILE.py:FUNC travels to worker processes by value (cloudpickle)."""
+    pytest.importorskip("cloudpickle")
+    f = tmp_path / "line.py"
+    f.write_text("import casadi as ca\n\ndef path(t):\n"
+                 "    return 1.5 * t, 10 * ca.sin(0.02 * t), 10 + 0 * t\n")
+    argv = ["montecarlo", "--runs", "2", "--trajectory", f"{f}:path", "--duration", "110",
+            "--dt", "0.02", "--json"]
+    results = []
+    for workers in ("1", "2"):
+        assert _cli([*argv, "--workers", workers]) == 0
+        results.append(json.loads(capsys.readouterr()[0])["summary"])
+    assert results[0] == results[1]
+    assert math.isfinite(results[0]["ismc"]["total_mae"]["median"])
+
+
 @pytest.mark.parametrize("argv", [
     ["--runs", "many"], ["--runs", "0"], ["--trajectory", "spiral"], ["--disturbance", "3"],
     ["--controllers", "ismc,lqr"], ["--dt", "0.5"], ["--duration", "50"],
