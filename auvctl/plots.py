@@ -205,6 +205,28 @@ def trajectory_3d(results, trajectory, ax=None, fig=None, max_points: int = MAX_
     return fig
 
 
+def _error_panels(results, ax, fig, t_min, max_points, columns, labels, figsize, title,
+                  to_units):
+    """Stacked panels, one per error column, one line per result, for t ≥ ``t_min``."""
+    results = _as_list(results)
+    fig, axes = _axes(ax, fig, len(columns), figsize, sharex=True)
+    for i, r in enumerate(results):
+        mask = _window(r.t, t_min)
+        k = _step(int(mask.sum()), max_points)
+        e = to_units(r.errors[mask][::k])
+        for a, j in zip(axes, columns, strict=True):
+            a.plot(r.t[mask][::k], e[:, j], color=_colour(r, i), linewidth=0.9,
+                   label=_label(r))
+    for a, lab in zip(axes, labels, strict=True):
+        a.set_ylabel(lab)
+        a.grid(True, alpha=0.3)
+    axes[-1].set_xlabel("t [s]")
+    axes[0].legend(loc="upper right", fontsize="small", ncol=len(results))
+    fig.suptitle(f"{title}, {_window_note(results, t_min)} — "
+                 f"{case_title(results[0].scenario)}", fontsize="medium")
+    return fig
+
+
 def position_errors(results, ax=None, fig=None, t_min: float = T_START,
                     max_points: int = MAX_POINTS):
     """x_e, y_e, z_e (path frame, Eq. 5) against time for t ≥ ``t_min`` (cf. Figure 4).
@@ -213,25 +235,10 @@ def position_errors(results, ax=None, fig=None, t_min: float = T_START,
     -------
     Figure with 3 stacked Axes (along-track, cross-track, vertical), one line per result.
     """
-    results = _as_list(results)
-    fig, axes = _axes(ax, fig, 3, (8.0, 6.5), sharex=True)
     labels = (r"$x_e$ (along-track) [m]", r"$y_e$ (cross-track) [m]",
               r"$z_e$ (vertical) [m]")
-    for i, r in enumerate(results):
-        mask = _window(r.t, t_min)
-        k = _step(int(mask.sum()), max_points)
-        t = r.t[mask][::k]
-        e = r.errors[mask][::k]
-        for j, a in enumerate(axes):
-            a.plot(t, e[:, j], color=_colour(r, i), linewidth=0.9, label=_label(r))
-    for a, lab in zip(axes, labels, strict=True):
-        a.set_ylabel(lab)
-        a.grid(True, alpha=0.3)
-    axes[-1].set_xlabel("t [s]")
-    axes[0].legend(loc="upper right", fontsize="small", ncol=len(results))
-    fig.suptitle(f"Position tracking errors, {_window_note(results, t_min)} — "
-                 f"{case_title(results[0].scenario)}", fontsize="medium")
-    return fig
+    return _error_panels(results, ax, fig, t_min, max_points, (0, 1, 2), labels, (8.0, 6.5),
+                         "Position tracking errors", lambda e: e)
 
 
 def angle_errors(results, ax=None, fig=None, t_min: float = T_START,
@@ -242,24 +249,9 @@ def angle_errors(results, ax=None, fig=None, t_min: float = T_START,
     -------
     Figure with 2 stacked Axes (θ_e, ψ_e), one line per result.
     """
-    results = _as_list(results)
-    fig, axes = _axes(ax, fig, 2, (8.0, 5.0), sharex=True)
-    for i, r in enumerate(results):
-        mask = _window(r.t, t_min)
-        k = _step(int(mask.sum()), max_points)
-        t = r.t[mask][::k]
-        e = _break_wraps(errors_in_units(r.errors[mask][::k]))
-        axes[0].plot(t, e[:, 3], color=_colour(r, i), linewidth=0.9, label=_label(r))
-        axes[1].plot(t, e[:, 4], color=_colour(r, i), linewidth=0.9, label=_label(r))
-    axes[0].set_ylabel(r"$\theta_e$ [deg]")
-    axes[1].set_ylabel(r"$\psi_e$ [deg]")
-    for a in axes:
-        a.grid(True, alpha=0.3)
-    axes[-1].set_xlabel("t [s]")
-    axes[0].legend(loc="upper right", fontsize="small", ncol=len(results))
-    fig.suptitle(f"Angle errors, {_window_note(results, t_min)} — "
-                 f"{case_title(results[0].scenario)}", fontsize="medium")
-    return fig
+    return _error_panels(results, ax, fig, t_min, max_points, (3, 4),
+                         (r"$\theta_e$ [deg]", r"$\psi_e$ [deg]"), (8.0, 5.0), "Angle errors",
+                         lambda e: _break_wraps(errors_in_units(e)))
 
 
 def _tau_max(limits, result) -> tuple:
