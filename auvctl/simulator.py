@@ -32,6 +32,9 @@ from .params import FIELDS, ParamSymbols, lumped
 from .scenarios import Scenario
 
 CHUNK = 1000
+# Layout of the held per-sample ILC input, all in the path frame {F} (along, cross, vertical):
+# the learned shift η_ILC = (s, h, e), its first and its second time derivative.
+ILC_ETA, ILC_ETA_DOT, ILC_ETA_DDOT = slice(0, 3), slice(3, 6), slice(6, 9)
 N_ILC = 9
 N_THETA = 14
 # Layout of one logged sample: state, applied τ, errors (Eq. 5, 9), ν_d, controller internals
