@@ -62,7 +62,7 @@ def ls_update(theta_hat, Gamma, psi_f, tau_f, lo, hi, rate_max, nu_norm, alpha_f
         Adaptation rate (covariance) matrix Γ_i.
     psi_f, tau_f : SX
         Filtered regressor ψ_if and filtered applied input H_f τ_i, with the convention
-        0 = ψ_iᵀθ_i + τ_i + D_i (DESIGN.md on Eq. 28).
+        0 = ψ_iᵀθ_i + τ_i + D_i (docs/paper.md on Eq. 28).
     nu_norm : float
         ν_i of Eqs. 29–30, a normalisation constant.
     rho_max : float

@@ -14,6 +14,8 @@ from typing import Callable
 import casadi as ca
 import numpy as np
 
+from .params import ParamSymbols
+
 N_PHASES = 2  # phases of the 0.3 rad/s and the 0.1 rad/s components
 
 
@@ -73,7 +75,6 @@ class Disturbance:
 
     def evaluate(self, t: float, nu, params) -> np.ndarray:
         """Numeric D at time ``t`` (s) and velocities ``nu`` (5,) for true ``params``."""
-        from .params import ParamSymbols
         ts = ca.SX.sym("t")
         nus = ca.SX.sym("nu", 5)
         f = ca.Function("disturbance", [ts, nus],

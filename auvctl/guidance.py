@@ -3,7 +3,7 @@
 Everything is a CasADi expression of the sample's time ``t``, plant state ``x``, the held ILC
 inputs (η_ILC, η̇_ILC, η̈_ILC in the path frame {F}) and the controller's belief.
 
-The algebraic loop (DESIGN.md): q_d needs α̇ and r_d needs β̇, both functions of ν̇; q̇_d, ṙ_d
+The algebraic loop (docs/paper.md): q_d needs α̇ and r_d needs β̇, both functions of ν̇; q̇_d, ṙ_d
 need α̈, β̈. We take every time derivative as a Lie derivative along the *belief* flow —
 Eq. 1 exactly, Eq. 2 with the controller's model, D = 0 and the previous sample's τ held (so
 d/dt τ = 0) — plus ∂/∂t of the reference and the ILC inputs' own derivatives. The
@@ -25,6 +25,7 @@ from dataclasses import asdict, dataclass
 import casadi as ca
 
 from . import model
+from .reference import path_angles
 
 
 @dataclass(frozen=True)
@@ -90,7 +91,6 @@ def path_errors(t, state, trajectory):
 
     Also returns the reference quantities (θ_d, ψ_d, U_d).
     """
-    from .reference import path_angles
     pos_d = trajectory.expr(t)
     vel_d = ca.jacobian(pos_d, t)
     theta_d, psi_d, U_d = path_angles(vel_d)

@@ -1,4 +1,4 @@
-"""MAE and MSE exactly as the paper's Tables 1–4 use them (DESIGN.md, "Metrics").
+"""MAE and MSE exactly as the paper's Tables 1–4 use them (docs/paper.md, "Metrics").
 
 Errors: x_e, y_e, z_e are the along-track, cross-track and vertical components of
 η_1e = R(θ_d, ψ_d)ᵀ(η_1 − η_1d) (Eq. 5) against the *original* reference; θ_e, ψ_e follow Eq. 9,

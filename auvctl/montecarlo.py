@@ -27,11 +27,7 @@ loops concurrently.
 
 from __future__ import annotations
 
-import argparse
-import csv
 import hashlib
-import io
-import json
 import math
 import os
 import pickle
@@ -42,15 +38,17 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .io import _jsonable  # inf/nan → None; numpy → Python
+from . import controllers as ctrl_mod
+from .compiled import cache_dir, compile_sources, loop_source
+from .errors import FieldError
 from .metrics import AXES, T_START
 from .params import make_belief
 from .scenarios import Scenario
+from .simulator import CHUNK, PATHS, Loop, SimulationError, simulate
+from .spec import USER_MODULE_PREFIX
 
-__all__ = ["MonteCarloResult", "run_montecarlo", "sample_draws", "sample_scenario",
-           "plot_box", "register"]
+__all__ = ["MonteCarloResult", "run_montecarlo", "sample_draws", "sample_scenario"]
 
-PATHS = ("auto", "compiled", "vm")
 
 
 # --------------------------------------------------------------------------- samples
@@ -93,15 +91,15 @@ def _base_from_payload(payload: bytes) -> Scenario:
 
 def _run_sample(base: Scenario, draws: dict, controllers, path: str) -> dict:
     """Run every controller on one sample; small, picklable per-controller records."""
-    from .simulator import SimulationError, simulate
     t_begin = time.time()
     scn = sample_scenario(base, draws)
     out = {}
-    for name in controllers:
+    for law in controllers:
+        name = law.name
         rec = {"total_mae": math.inf, "total_mse": math.inf, "mae": [math.nan] * 5,
                "mse": [math.nan] * 5, "violations": None, "error": None, "path": None}
         try:
-            res = simulate(scn, name, path=path)
+            res = simulate(scn, law, path=path)
         except SimulationError as exc:
             rec["error"] = str(exc).split(". ")[0]
         else:
@@ -123,10 +121,9 @@ def _init_worker(payload: bytes, env: dict, controllers, path: str) -> None:
 
 def _prebuild(base: Scenario, controllers, path: str) -> None:
     """Build (load) each controller's loop now: a one-step run through the public API."""
-    from .simulator import simulate
     tiny = base.replace(duration=base.dt)
-    for name in controllers:
-        simulate(tiny, name, path=path)
+    for law in controllers:
+        simulate(tiny, law, path=path)
 
 
 def _pool_task(payload: bytes, draws: dict, controllers, path: str) -> dict:
@@ -137,7 +134,6 @@ def _dask_task(payload: bytes, draws: dict, controllers, path: str) -> dict:
     return _run_sample(_base_from_payload(payload), draws, controllers, path)
 
 
-USER_MODULE_PREFIX = "_auvctl_user_"   # auvctl.cli names the modules it loads from files
 
 
 def _payload(base: Scenario) -> bytes:
@@ -173,18 +169,14 @@ def _payload(base: Scenario) -> bytes:
 
 def _warm_cache(base: Scenario, controllers, path: str) -> list:
     """Compile every controller's loop at once (the compilers run concurrently)."""
-    from . import controllers as ctrl_mod
-    from .compiled import compile_sources, loop_source
-    from .simulator import CHUNK, Loop
     if path == "vm":
         return []
-    sources = [loop_source(Loop(base, ctrl_mod.make(c), compile="vm").step, CHUNK)
-               for c in controllers]
+    sources = [loop_source(Loop(base, law, path="vm").step, CHUNK)
+               for law in controllers]
     return [info for _, info in compile_sources(sources, strict=path == "compiled")]
 
 
 def _cache_env() -> dict:
-    from .compiled import cache_dir
     env = {"AUVCTL_CACHE_DIR": str(cache_dir())}
     if os.environ.get("CC"):
         env["CC"] = os.environ["CC"]
@@ -224,8 +216,8 @@ class MonteCarloResult:
     ----------
     controllers : tuple of str
     runs, seed : int
-    scenario : dict
-        The base scenario (``Scenario.to_dict()``); samples vary belief, x0 and phases.
+    scenario : Scenario
+        The base scenario; samples vary belief, x0 and phases.
     draws : tuple of dict
         Per sample: ``sample``, ``belief_seed``, ``offset`` (m, 3), ``phase`` (rad).
     total_mae, total_mse : dict controller -> (runs,) array
@@ -246,7 +238,7 @@ class MonteCarloResult:
     controllers: tuple
     runs: int
     seed: int
-    scenario: dict
+    scenario: Scenario
     draws: tuple
     total_mae: dict
     total_mse: dict
@@ -259,12 +251,12 @@ class MonteCarloResult:
     info: dict = field(default_factory=dict)
 
     def to_dict(self) -> dict:
-        """JSON-ready summary (no per-sample arrays; inf written as null)."""
-        return _jsonable({"controllers": list(self.controllers), "runs": self.runs,
-                          "seed": self.seed, "scenario": self.scenario,
-                          "summary": self.summary, "wins": self.wins,
-                          "failures": {c: [list(f) for f in v] for c, v in self.failures.items()},
-                          "info": self.info})
+        """The study's summary (no per-sample arrays); ``n_samples`` is the sample count."""
+        return {"controllers": list(self.controllers), "n_samples": self.runs,
+                "seed": self.seed, "scenario": self.scenario.to_dict(),
+                "summary": self.summary, "wins": self.wins,
+                "failures": {c: [list(f) for f in v] for c, v in self.failures.items()},
+                "info": self.info}
 
     def rows(self) -> list[dict]:
         """One flat dict per sample (the CSV rows)."""
@@ -285,79 +277,22 @@ class MonteCarloResult:
             out.append(row)
         return out
 
-    def to_csv(self) -> str:
-        rows = self.rows()
-        buf = io.StringIO()
-        writer = csv.DictWriter(buf, fieldnames=list(rows[0]), lineterminator="\n")
-        writer.writeheader()
-        for r in rows:
-            writer.writerow({k: (repr(float(v)) if isinstance(v, (float, np.floating)) else v)
-                             for k, v in r.items()})
-        return buf.getvalue()
-
-    def write(self, folder) -> dict:
-        """Write ``montecarlo.json``, ``montecarlo_samples.csv`` and ``montecarlo_box.png``
-        into ``folder`` (created if needed), each atomically; returns the paths."""
-        from pathlib import Path
-        folder = Path(folder)
-        folder.mkdir(parents=True, exist_ok=True)
-        paths = {"json": folder / "montecarlo.json", "csv": folder / "montecarlo_samples.csv",
-                 "png": folder / "montecarlo_box.png"}
-        _atomic_write(paths["json"], json.dumps(self.to_dict(), indent=2).encode())
-        _atomic_write(paths["csv"], self.to_csv().encode())
-        fig = plot_box(self)
-        buf = io.BytesIO()
-        fig.savefig(buf, format="png", dpi=120)
-        _atomic_write(paths["png"], buf.getvalue())
-        return {k: str(v) for k, v in paths.items()}
-
-
-def _atomic_write(path, data: bytes) -> None:
-    import tempfile
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}-", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.remove(tmp)
-        raise
-
-
-def plot_box(result: MonteCarloResult, ax=None, metric: str = "total_mae"):
-    """Box plot of ``metric`` ("total_mae" or "total_mse") per controller; returns the figure.
-
-    Failed runs are left out of the boxes and counted in the tick labels.
-    """
-    if metric not in ("total_mae", "total_mse"):
-        raise ValueError(f"metric must be 'total_mae' or 'total_mse', got {metric!r}")
-    if ax is None:              # a bare Figure: no pyplot state, renders with Agg
-        from matplotlib.figure import Figure
-        fig = Figure(figsize=(1.8 + 1.4 * len(result.controllers), 4.0))
-        ax = fig.add_subplot()
-    else:
-        fig = ax.figure
-    data = getattr(result, metric)
-    values, labels = [], []
-    for c in result.controllers:
-        x = np.asarray(data[c])
-        fin = x[np.isfinite(x)]
-        values.append(fin if fin.size else np.array([np.nan]))
-        failed = int(np.sum(~np.isfinite(x)))
-        labels.append(c.upper() + (f"\n({failed} failed)" if failed else ""))
-    ax.boxplot(values, whis=(5, 95), showmeans=False)
-    finite = np.concatenate([v[np.isfinite(v)] for v in values])
-    if finite.size and finite.min() > 0 and finite.max() / finite.min() > 50:
-        ax.set_yscale("log")       # a few diverging samples would flatten the boxes
-    ax.set_xticks(range(1, len(labels) + 1), labels)
-    unit = "m + deg" if metric == "total_mae" else "m² + deg²"
-    ax.set_ylabel(f"{'Total MAE' if metric == 'total_mae' else 'Total MSE'} ({unit})")
-    ax.set_title(f"{result.scenario.get('name', '')}: {result.runs} samples, seed {result.seed}"
-                 "\nwhiskers 5–95 %")
-    ax.grid(True, axis="y", alpha=0.3)
-    fig.tight_layout()
-    return fig
+    def run_records(self) -> list[dict]:
+        """One entry per sample and controller, shaped like every command's ``"runs"``."""
+        out = []
+        for i, d in enumerate(self.draws):
+            for c in self.controllers:
+                failed = not math.isfinite(self.total_mae[c][i])
+                metrics = None if failed else {
+                    "mae": dict(zip(AXES, self.mae[c][i].tolist(), strict=True)),
+                    "mse": dict(zip(AXES, self.mse[c][i].tolist(), strict=True)),
+                    "total_mae": float(self.total_mae[c][i]),
+                    "total_mse": float(self.total_mse[c][i])}
+                out.append({"controller": c, "iteration": 0, "sample": d["sample"],
+                            "case": f"{self.scenario.name}-mc{d['sample']}",
+                            "metrics": metrics,
+                            "bounds_violated": int(self.violations[c][i])})
+        return out
 
 
 def _assemble(base, controllers, runs, seed, records, info) -> MonteCarloResult:
@@ -388,7 +323,7 @@ def _assemble(base, controllers, runs, seed, records, info) -> MonteCarloResult:
                     if r["results"][c]["path"]})
     info = {**info, "paths": paths}
     return MonteCarloResult(controllers=tuple(controllers), runs=runs, seed=seed,
-                            scenario=base.to_dict(), draws=tuple(r["draws"] for r in records),
+                            scenario=base, draws=tuple(r["draws"] for r in records),
                             total_mae=tm, total_mse=ts, mae=mae, mse=mse, violations=viol,
                             failures=failures, summary=summary, wins=wins, info=info)
 
@@ -397,7 +332,7 @@ def _assemble(base, controllers, runs, seed, records, info) -> MonteCarloResult:
 
 def _check_int(name: str, value, minimum: int) -> int:
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
-        raise ValueError(f"{name} must be an integer >= {minimum}, got {value!r}")
+        raise FieldError(name, value, f"must be an integer >= {minimum}")
     return int(value)
 
 
@@ -412,8 +347,8 @@ def run_montecarlo(base: Scenario, controllers=("ismc", "diarc"), runs: int = 10
         The family: trajectory, disturbance model, true parameters, base x0, dt, duration,
         limits, kinematics gains. Its belief and disturbance phases are replaced per sample.
         The run must reach t = 100 s (the metrics window starts there).
-    controllers : sequence of str
-        Names from :data:`auvctl.controllers.REGISTRY` (at least one).
+    controllers : sequence of str or DynamicsLaw
+        Names from :data:`auvctl.controllers.REGISTRY` or configured laws (at least one).
     runs : int
         Number of samples N ≥ 1.
     seed : int
@@ -434,19 +369,16 @@ def run_montecarlo(base: Scenario, controllers=("ismc", "diarc"), runs: int = 10
         Identical for any ``workers`` or scheduler given the same (base, controllers, runs,
         seed) on one machine.
     """
-    from . import controllers as ctrl_mod
     if not isinstance(base, Scenario):
         raise ValueError(f"base must be a Scenario, got {type(base).__name__}")
     if isinstance(controllers, str):
         controllers = tuple(c.strip() for c in controllers.split(","))
-    controllers = tuple(str(c).lower() for c in controllers)
     if not controllers:
-        raise ValueError("controllers must name at least one controller")
-    for c in controllers:
-        if c not in ctrl_mod.REGISTRY:
-            raise ValueError(f"unknown controller {c!r}; choose from {sorted(ctrl_mod.REGISTRY)}")
-    if len(set(controllers)) != len(controllers):
-        raise ValueError(f"controllers must not repeat, got {controllers!r}")
+        raise FieldError("controller", controllers, "must name at least one controller")
+    laws = tuple(ctrl_mod.make(c.lower() if isinstance(c, str) else c) for c in controllers)
+    names = tuple(law.name for law in laws)
+    if len(set(names)) != len(names):
+        raise FieldError("controller", ",".join(names), "controllers must not repeat")
     runs = _check_int("runs", runs, 1)
     seed = _check_int("seed", seed, 0)
     workers = _check_int("workers", workers, 1)
@@ -462,6 +394,7 @@ def run_montecarlo(base: Scenario, controllers=("ismc", "diarc"), runs: int = 10
     if progress is not None and not callable(progress):
         raise ValueError("progress must be callable(done, total) or None")
 
+    controllers = laws
     n_phase = len(base.disturbance.phase)
     draws = [sample_draws(seed, i, n_phase) for i in range(runs)]
     records: list = [None] * runs
@@ -509,7 +442,7 @@ def run_montecarlo(base: Scenario, controllers=("ismc", "diarc"), runs: int = 10
     # time from the first sample's start to the last one's end (excludes pool start-up)
     info["compute_span_s"] = (max(r["span"][1] for r in records)
                               - min(r["span"][0] for r in records))
-    return _assemble(base, controllers, runs, seed, records, info)
+    return _assemble(base, names, runs, seed, records, info)
 
 
 def _run_dask(scheduler, payload, draws, controllers, path, got) -> None:
@@ -529,160 +462,3 @@ def _run_dask(scheduler, payload, draws, controllers, path, got) -> None:
     finally:
         if own:
             client.close()
-
-
-# --------------------------------------------------------------------------- CLI
-
-def _default_workers() -> int:
-    try:
-        return len(os.sched_getaffinity(0))
-    except AttributeError:
-        return os.cpu_count() or 1
-
-
-class _Bar:
-    """A progress bar on stderr (redrawn on a terminal, one final line otherwise)."""
-
-    def __init__(self, label: str, stream=None) -> None:
-        self.label = label
-        self.stream = stream or sys.stderr
-        self.tty = hasattr(self.stream, "isatty") and self.stream.isatty()
-        self.t0 = time.perf_counter()
-        self.last = 0.0
-
-    def __call__(self, done: int, total: int) -> None:
-        now = time.perf_counter()
-        if self.tty and (now - self.last > 0.1 or done == total):
-            self.last = now
-            width = 30
-            fill = int(width * done / total)
-            self.stream.write(f"\r{self.label} [{'#' * fill}{'.' * (width - fill)}] "
-                              f"{done}/{total} {now - self.t0:6.1f} s")
-            self.stream.flush()
-        if done == total:
-            self.stream.write("\n" if self.tty else
-                              f"{self.label}: {done}/{total} samples in {now - self.t0:.1f} s\n")
-            self.stream.flush()
-
-
-def _parse_args(args) -> dict:
-    """Validate CLI strings; raises ValueError with a one-line message."""
-    def num(name, text, kind, minimum=None, strict=False):
-        try:
-            v = kind(text)
-        except (TypeError, ValueError):
-            raise ValueError(f"--{name} must be a{'n integer' if kind is int else ' number'}, "
-                             f"got {text!r}") from None
-        if kind is float and not math.isfinite(v):
-            raise ValueError(f"--{name} must be finite, got {text!r}")
-        if minimum is not None and (v <= minimum if strict else v < minimum):
-            raise ValueError(f"--{name} must be {'>' if strict else '>='} {minimum}, got {text!r}")
-        return v
-
-    out = {"runs": num("runs", args.runs, int, 1), "seed": num("seed", args.seed, int, 0),
-           "workers": num("workers", args.workers, int, 1) if args.workers is not None
-           else _default_workers(),
-           "duration": num("duration", args.duration, float, 0, strict=True),
-           "dt": num("dt", args.dt, float, 0, strict=True)}
-    out["controllers"] = tuple(c.strip().lower() for c in args.controllers.split(",") if c.strip())
-    if args.path not in PATHS:
-        raise ValueError(f"--path must be one of {', '.join(PATHS)}, got {args.path!r}")
-    if args.scheduler is not None and "://" not in args.scheduler:
-        raise ValueError(f"--scheduler must look like tcp://HOST:PORT, got {args.scheduler!r}")
-    return out
-
-
-def _format_table(res: MonteCarloResult) -> str:
-    lines = [f"Monte Carlo: {res.scenario['name']}, {res.runs} samples, seed {res.seed}, "
-             f"{res.info.get('wall_s', 0):.1f} s",
-             f"{'controller':<11}{'median MAE':>12}{'p95 MAE':>10}{'worst MAE':>11}"
-             f"{'median MSE':>12}{'p95 MSE':>10}{'worst MSE':>11}{'failed':>8}"]
-    for c in res.controllers:
-        s = res.summary[c]
-        a, b = s["total_mae"], s["total_mse"]
-        lines.append(f"{c:<11}{a['median']:>12.4g}{a['p95']:>10.4g}{a['worst']:>11.4g}"
-                     f"{b['median']:>12.4g}{b['p95']:>10.4g}{b['worst']:>11.4g}{s['failed']:>8d}")
-    for a, row in res.wins.items():
-        for b, frac in row.items():
-            lines.append(f"{a} beats {b} (lower total MAE) in {100 * frac:.1f} % of samples")
-    return "\n".join(lines)
-
-
-def _base_scenario(args, opts) -> Scenario:
-    """The study's base case, built and validated exactly as ``auvctl simulate`` builds it."""
-    from .cli import prepare_case
-    spec = {"trajectory": args.trajectory, "disturbance": args.disturbance,
-            "controller": list(opts["controllers"]), "duration": opts["duration"],
-            "dt": opts["dt"], "deviation": "paper", "seed": None, "initial": None,
-            "strict": False}
-    return prepare_case(spec).scenario
-
-
-def _cli(args) -> int:
-    try:
-        opts = _parse_args(args)
-        base = _base_scenario(args, opts)
-    except ValueError as exc:
-        print(f"auvctl montecarlo: {exc}", file=sys.stderr)
-        return 2
-    bar = _Bar("montecarlo")
-    try:
-        res = run_montecarlo(base, opts["controllers"], runs=opts["runs"], seed=opts["seed"],
-                             workers=opts["workers"], scheduler=args.scheduler, progress=bar,
-                             path=args.path)
-    except (ValueError, ImportError) as exc:
-        print(f"auvctl montecarlo: {str(exc).splitlines()[0]}", file=sys.stderr)
-        return 2
-    except Exception as exc:  # a worker or the cluster failed: one line, exit 1
-        print(f"auvctl montecarlo: failed: {type(exc).__name__}: {str(exc).splitlines()[0]}",
-              file=sys.stderr)
-        return 1
-    written = None
-    if args.out is not None:
-        try:
-            written = res.write(args.out)
-        except OSError as exc:
-            print(f"auvctl montecarlo: cannot write to {args.out!r}: {exc}", file=sys.stderr)
-            return 1
-    if args.json:
-        d = res.to_dict()
-        if written:
-            d["written"] = written
-        print(json.dumps(d))
-    else:
-        print(_format_table(res))
-        if written:
-            print("wrote " + ", ".join(written.values()))
-    return 0
-
-
-def register(subparsers) -> argparse.ArgumentParser:
-    """Add the ``montecarlo`` subcommand to an argparse ``subparsers`` object."""
-    p = subparsers.add_parser(
-        "montecarlo", help="compare controllers over random beliefs, phases and starts",
-        description="Monte Carlo study on a paper case or your own trajectory/disturbance: "
-                    "each sample draws a random belief (±10 % inertia, ±30 % other), random "
-                    "disturbance phases and a ±1 m initial offset; every controller runs on the "
-                    "same samples.")
-    p.add_argument("--runs", default="100", help="number of samples (default 100)")
-    p.add_argument("--seed", default="0", help="study seed (default 0)")
-    p.add_argument("--controllers", default="ismc,diarc",
-                   help="comma-separated controllers (default ismc,diarc)")
-    p.add_argument("--workers", default=None,
-                   help="local worker processes (default: all available cores)")
-    p.add_argument("--scheduler", default=None, help="Dask scheduler tcp://HOST:PORT")
-    p.add_argument("--trajectory", default="helical",
-                   help="combined, helical (default) or FILE.py:FUNC as in 'auvctl simulate'")
-    p.add_argument("--disturbance", default="1",
-                   help="none, 1 (default), 2 or FILE.py:FUNC as in 'auvctl simulate' (user "
-                        "functions reach worker processes through cloudpickle, which comes "
-                        "with the dask extra; otherwise use --workers 1)")
-    p.add_argument("--duration", default="1000", help="seconds (default 1000)")
-    p.add_argument("--dt", default="0.01", help="sample time, s (default 0.01)")
-    p.add_argument("--sim-path", "--path", dest="path", default="auto",
-                   help="auto (default), compiled or vm, as in 'auvctl simulate'")
-    p.add_argument("--out", default=None,
-                   help="folder for montecarlo.json, montecarlo_samples.csv, montecarlo_box.png")
-    p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
-    p.set_defaults(func=_cli)
-    return p

@@ -27,6 +27,27 @@ LUMPED = (
     (("m33", "-m11"), ("Mq",), ("Mqq",), ("restoring",), ("m55",)),       # θ2
     (("m22", "-m11"), ("Nr",), ("Nrr",), ("m66",)),                       # θ3
 )
+CHANNELS = ("surge", "pitch", "yaw")   # the actuated channels, in the order of LUMPED
+CHANNEL_INERTIA = ("m11", "m55", "m66")  # Θ_i of each channel (Eq. 18)
+# Everything positional about the lumped parameters is derived from LUMPED:
+LUMPED_SIZES = tuple(len(group) for group in LUMPED)          # (5, 5, 4)
+N_THETA = sum(LUMPED_SIZES)                                   # 14
+# index of Θ_i inside θ_i: [θ15, θ25, θ34]
+INERTIA_INDEX = tuple(group.index((m,)) for group, m in zip(LUMPED, CHANNEL_INERTIA, strict=True))
+# θ_i as flat slices of a concatenated (N_THETA,) vector, e.g. the world's bound blocks
+THETA_SLICES = tuple(slice(sum(LUMPED_SIZES[:i]), sum(LUMPED_SIZES[:i + 1]))
+                     for i in range(len(LUMPED)))
+# SI unit and TeX symbol of every primitive field (labels of figures and reports)
+FIELD_UNITS = {"m11": "kg", "m22": "kg", "m33": "kg", "m55": "kg·m²", "m66": "kg·m²",
+               "Xu": "kg/s", "Xuu": "kg/m", "Yv": "kg/s", "Yvv": "kg/m", "Zw": "kg/s",
+               "Zww": "kg/m", "Mq": "kg·m²/s", "Mqq": "kg·m²", "Nr": "kg·m²/s",
+               "Nrr": "kg·m²", "restoring": "N·m"}
+FIELD_TEX = {"m11": "m_{11}", "m22": "m_{22}", "m33": "m_{33}", "m55": "m_{55}",
+             "m66": "m_{66}", "Xu": "X_u", "Xuu": "X_{u|u|}", "Yv": "Y_v", "Yvv": "Y_{v|v|}",
+             "Zw": "Z_w", "Zww": "Z_{w|w|}", "Mq": "M_q", "Mqq": "M_{q|q|}", "Nr": "N_r",
+             "Nrr": "N_{r|r|}", "restoring": "z_G W-z_B B"}
+# readable names of each lumped entry ("m33-m11", "Mq", ...), same order as LUMPED
+THETA_NAMES = tuple(tuple("".join(terms) for terms in group) for group in LUMPED)
 
 
 def _check_finite(owner: str, name: str, value: float) -> None:
@@ -73,7 +94,7 @@ class AUVParams:
 
     @classmethod
     def nominal(cls) -> AUVParams:
-        """The paper's vehicle (Pettersen & Egeland 1999; DESIGN.md "Reading the paper").
+        """The paper's vehicle (Pettersen & Egeland 1999; docs/paper.md, "The nominal vehicle").
 
         ``restoring`` = 0.02 m × 1813 N = 36.26 N·m; sources disagree, so it is a default,
         not a truth.

@@ -24,7 +24,7 @@ from typing import Sequence
 import numpy as np
 
 from .metrics import T_START, errors_in_units
-from .params import AUVParams, Belief, lumped
+from .params import FIELD_TEX, FIELD_UNITS, LUMPED, AUVParams, Belief, lumped
 
 MAX_POINTS = 10_000
 
@@ -32,16 +32,11 @@ MAX_POINTS = 10_000
 COLOURS = {"larc": "tab:red", "diarc": "tab:blue", "ismc": "tab:green"}
 REFERENCE_STYLE = {"color": "black", "linestyle": "--", "linewidth": 1.2}
 
-# Eq. 21: θ1 = [m22, m33, Xu, Xu|u|, m11], θ2 = [m33 − m11, Mq, Mq|q|, zG·W − zB·B, m55],
-# θ3 = [m22 − m11, Nr, Nr|r|, m66], with the SI unit of each entry.
-THETA_NAMES = (
-    ((r"m_{22}", "kg"), (r"m_{33}", "kg"), (r"X_u", "kg/s"), (r"X_{u|u|}", "kg/m"),
-     (r"m_{11}", "kg")),
-    ((r"m_{33}-m_{11}", "kg"), (r"M_q", "kg·m²/s"), (r"M_{q|q|}", "kg·m²"),
-     (r"z_G W-z_B B", "N·m"), (r"m_{55}", "kg·m²")),
-    ((r"m_{22}-m_{11}", "kg"), (r"N_r", "kg·m²/s"), (r"N_{r|r|}", "kg·m²"),
-     (r"m_{66}", "kg·m²")),
-)
+# Eq. 21's entries as (TeX symbol, SI unit), derived from params.LUMPED: θ1 = [m22, m33, Xu,
+# Xu|u|, m11], θ2 = [m33 − m11, Mq, Mq|q|, zG·W − zB·B, m55], θ3 = [m22 − m11, Nr, Nr|r|, m66].
+THETA_LABELS = tuple(
+    tuple(("-".join(FIELD_TEX[t.lstrip("-")] for t in terms), FIELD_UNITS[terms[0]])
+          for terms in group) for group in LUMPED)
 
 _TRAJECTORY_NAMES = {"combined": "combined trajectory", "helical": "helical dive"}
 
@@ -82,9 +77,12 @@ def _step(n: int, max_points: int) -> int:
 
 
 def case_title(scenario: dict) -> str:
-    """A short description of the case, e.g. "helical dive, Disturbance 1, deviation paper"."""
+    """A short description of the case, e.g. "helical dive, Disturbance 1, deviation paper".
+
+    ``scenario`` is a Scenario, or its ``to_dict()`` record as read back from a file.
+    """
     if not isinstance(scenario, dict):
-        return "custom case"
+        scenario = scenario.to_dict() if hasattr(scenario, "to_dict") else {}
     traj = scenario.get("trajectory", "custom")
     traj = _TRAJECTORY_NAMES.get(traj, f"trajectory {traj}")
     dist = scenario.get("disturbance", "none")
@@ -256,7 +254,7 @@ def angle_errors(results, ax=None, fig=None, t_min: float = T_START,
 
 def _tau_max(limits, result) -> tuple:
     if limits is None:
-        limits = (result.scenario or {}).get("limits")
+        limits = result.scenario.limits
     if isinstance(limits, dict):
         limits = limits.get("tau_max")
     tm = getattr(limits, "tau_max", limits)
@@ -278,7 +276,7 @@ def control_inputs(result, limits=None, ax=None, fig=None, max_points: int = MAX
     ----------
     result : SimResult
     limits : auvctl.Limits, dict or 3 numbers, optional
-        Input limits; defaults to the ones recorded in ``result.scenario``.
+        Input limits; defaults to ``result.scenario.limits``.
 
     Returns
     -------
@@ -369,7 +367,7 @@ def parameter_estimates(result, scenario=None, ax=None, fig=None,
     n = 0
     for i, key in enumerate(keys):
         est = np.asarray(r.internals[key])[::k]
-        for j, (sym, unit) in enumerate(THETA_NAMES[i]):
+        for j, (sym, unit) in enumerate(THETA_LABELS[i]):
             a = axes[n]
             n += 1
             a.plot(t, est[:, j], color=_colour(r, 0), linewidth=1.0, label="estimate")
@@ -421,3 +419,51 @@ def result_tags(results: Sequence) -> list:
         seen[tag] = seen.get(tag, 0) + 1
         tags.append(tag if seen[tag] == 1 else f"{tag}_{seen[tag]}")
     return tags
+
+
+RESULT_KINDS = ("trajectory_3d", "position_errors", "angle_errors", "control_inputs",
+                "parameter_estimates")
+
+
+def plot_result(result, kind: str = "position_errors", **kw):
+    """One figure of one result by name (behind :meth:`auvctl.SimResult.plot`)."""
+    if kind not in RESULT_KINDS:
+        raise ValueError(f"kind: {kind!r}: unknown figure; allowed: {', '.join(RESULT_KINDS)}")
+    if kind == "trajectory_3d":
+        return trajectory_3d([result], result.scenario.trajectory, **kw)
+    return globals()[kind](result if kind in ("control_inputs", "parameter_estimates")
+                           else [result], **kw)
+
+
+def montecarlo_box(result, ax=None, metric: str = "total_mae"):
+    """Box plot of a Monte Carlo study's ``metric`` ("total_mae" or "total_mse") per
+    controller; returns the figure. Failed runs are left out of the boxes and counted in the
+    tick labels."""
+    if metric not in ("total_mae", "total_mse"):
+        raise ValueError(f"metric: {metric!r}: allowed: total_mae, total_mse")
+    if ax is None:              # a bare Figure: no pyplot state, renders with Agg
+        from matplotlib.figure import Figure
+        fig = Figure(figsize=(1.8 + 1.4 * len(result.controllers), 4.0))
+        ax = fig.add_subplot()
+    else:
+        fig = ax.figure
+    data = getattr(result, metric)
+    values, labels = [], []
+    for c in result.controllers:
+        x = np.asarray(data[c])
+        fin = x[np.isfinite(x)]
+        values.append(fin if fin.size else np.array([np.nan]))
+        failed = int(np.sum(~np.isfinite(x)))
+        labels.append(c.upper() + (f"\n({failed} failed)" if failed else ""))
+    ax.boxplot(values, whis=(5, 95), showmeans=False)
+    finite = np.concatenate([v[np.isfinite(v)] for v in values])
+    if finite.size and finite.min() > 0 and finite.max() / finite.min() > 50:
+        ax.set_yscale("log")       # a few diverging samples would flatten the boxes
+    ax.set_xticks(range(1, len(labels) + 1), labels)
+    unit = "m + deg" if metric == "total_mae" else "m² + deg²"
+    ax.set_ylabel(f"{'Total MAE' if metric == 'total_mae' else 'Total MSE'} ({unit})")
+    ax.set_title(f"{result.scenario.name}: {result.runs} samples, seed {result.seed}"
+                 "\nwhiskers 5–95 %")
+    ax.grid(True, axis="y", alpha=0.3)
+    fig.tight_layout()
+    return fig

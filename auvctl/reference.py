@@ -61,7 +61,6 @@ class Trajectory:
                 and not isinstance(duration, bool) and math.isfinite(duration) and duration > 0):
             raise ValueError(f"Trajectory.duration must be a finite number > 0 s, got {duration!r}")
         self.func = func
-        self._passed: set = set()      # parameters of check() calls that passed
         self.duration = float(duration)
         self.name = name
         t = ca.SX.sym("t")
@@ -141,12 +140,9 @@ class Trajectory:
         """Sample the reference and raise ValueError if it is not trackable.
 
         Checks finiteness, |θ_d| ≤ ``max_pitch_deg`` (Assumption 1) and U_d ≥ ``min_speed``
-        (ψ_d is undefined where the horizontal speed vanishes). A passed check is remembered,
-        so building many scenarios on one trajectory (a Monte Carlo study) checks it once.
+        (ψ_d is undefined where the horizontal speed vanishes). :class:`auvctl.Scenario` calls
+        it once per trajectory (``Scenario.replace`` keeping the trajectory does not re-check).
         """
-        key = (dt, max_pitch_deg, min_speed)
-        if key in self._passed:
-            return
         ts = np.arange(0.0, self.duration, dt)
         pos = self.position(ts)
         vel = self.velocity(ts)
@@ -164,11 +160,10 @@ class Trajectory:
         if pitch[k] > max_pitch_deg:
             raise ValueError(f"trajectory {self.name!r} needs |θ_d| = {pitch[k]:.1f}° at "
                              f"t = {ts[k]:.2f} s, beyond the ±{max_pitch_deg:.0f}° of Assumption 1")
-        self._passed.add(key)
 
 
 def _combined(t):
-    """Eq. (33), with the piecewise labels put right (DESIGN.md): first block is x_d."""
+    """Eq. (33), with the piecewise labels put right (docs/paper.md): first block is x_d."""
     c = 0.01 * ca.pi
     breaks = [100, 200, 300, 400, 500, 600, 700, 800, 900]
     x_d = piecewise(t, breaks, [

@@ -7,6 +7,7 @@ so live here, with the bounds of Assumptions 1 and 3.
 
 from __future__ import annotations
 
+import contextvars
 import dataclasses
 import math
 from dataclasses import dataclass, field
@@ -15,8 +16,13 @@ import numpy as np
 
 from . import disturbance as dist_mod
 from . import reference
+from .errors import FieldError
 from .guidance import KinematicsGains
 from .params import AUVParams, Belief, make_belief
+
+# Set by Scenario.replace while it copies a scenario whose trajectory and limits are unchanged:
+# that trajectory was checked when the original was built.
+_TRAJECTORY_CHECKED = contextvars.ContextVar("_TRAJECTORY_CHECKED", default=False)
 
 PAPER_INITIAL = {
     # Section 4.1 and 4.2: x, y, z (m); u(0) = 0.01 m/s, everything else 0.
@@ -53,9 +59,10 @@ class Limits:
 
 
 def _positive(name: str, v) -> None:
+    owner, _, field_name = name.rpartition(".")
     if not (isinstance(v, (int, float, np.floating, np.integer)) and not isinstance(v, bool)
             and math.isfinite(v) and v > 0):
-        raise ValueError(f"{name} must be a finite number > 0, got {v!r}")
+        raise FieldError(field_name, v, "must be a finite number > 0", owner)
 
 
 @dataclass(frozen=True)
@@ -91,22 +98,30 @@ class Scenario:
     def __post_init__(self) -> None:
         x0 = np.asarray(self.x0, dtype=float).ravel()
         if x0.shape != (10,) or not np.all(np.isfinite(x0)):
-            raise ValueError(f"Scenario.x0 must be 10 finite numbers [x, y, z, theta, psi, u, v, "
-                             f"w, q, r], got {self.x0!r}")
+            raise FieldError("x0", self.x0, "must be 10 finite numbers [x, y, z, theta, psi, u, "
+                             "v, w, q, r]", "Scenario")
         object.__setattr__(self, "x0", tuple(float(v) for v in x0))
         _positive("Scenario.dt", self.dt)
         _positive("Scenario.duration", self.duration)
         if self.dt > 0.1:
-            raise ValueError(f"Scenario.dt must be <= 0.1 s for the sampled-data laws, "
-                             f"got {self.dt!r}")
+            raise FieldError("dt", self.dt, "too coarse for the sampled-data laws; allowed: "
+                             "0 < dt <= 0.1 s", "Scenario")
         if self.duration < self.dt:
-            raise ValueError(f"Scenario.duration ({self.duration}) must be at least dt "
-                             f"({self.dt})")
+            raise FieldError("duration", self.duration, f"shorter than one step (dt = "
+                             f"{self.dt:g} s)", "Scenario")
         if self.duration > self.trajectory.duration + 1e-9:
-            raise ValueError(f"Scenario.duration ({self.duration} s) exceeds the trajectory's "
-                             f"duration ({self.trajectory.duration} s)")
+            raise FieldError("duration", self.duration, f"exceeds the trajectory's duration "
+                             f"({self.trajectory.duration:g} s)", "Scenario")
         # Assumption 1 and a defined ψ_d, checked by sampling before anything runs.
-        self.trajectory.check(max_pitch_deg=self.limits.pitch_max_deg)
+        if _TRAJECTORY_CHECKED.get():
+            return
+        try:
+            self.trajectory.check(max_pitch_deg=self.limits.pitch_max_deg)
+        except FieldError:
+            raise
+        except ValueError as exc:
+            raise FieldError("trajectory", self.trajectory.name, " ".join(str(exc).split()),
+                             "Scenario") from None
 
     @property
     def n_steps(self) -> int:
@@ -122,7 +137,7 @@ class Scenario:
         "random" (with ``seed``). Keyword ``overrides`` replace Scenario fields.
         """
         if trajectory not in PAPER_INITIAL:
-            raise ValueError(f"trajectory must be 'combined' or 'helical', got {trajectory!r}")
+            raise FieldError("trajectory", trajectory, "allowed: combined, helical", "Scenario")
         duration = overrides.pop("duration", 1000.0)
         make = reference.combined if trajectory == "combined" else reference.helical
         traj = make(duration)
@@ -145,14 +160,22 @@ class Scenario:
         th_d, psi_d, _ = trajectory.angles(0.0)
         pos = trajectory.position(0.0) if initial is None else np.asarray(initial, dtype=float)
         if pos.shape != (3,):
-            raise ValueError(f"initial position must be 3 numbers x,y,z, got {initial!r}")
+            raise FieldError("initial", initial, "must be 3 numbers x, y, z (m)", "Scenario")
         x0 = (*pos, th_d, psi_d, 0.01, 0.0, 0.0, 0.0, 0.0)
         return cls(trajectory=trajectory, disturbance=dist_mod.resolve(disturbance), x0=x0,
                    true_params=true, belief=make_belief(true, deviation, seed),
                    duration=trajectory.duration, name=kw.pop("name", trajectory.name), **kw)
 
     def replace(self, **changes) -> Scenario:
-        return dataclasses.replace(self, **changes)
+        """A copy with ``changes``; the trajectory check is not repeated when neither the
+        trajectory nor the limits change (a Monte Carlo study builds many copies)."""
+        if {"trajectory", "limits"} & set(changes):
+            return dataclasses.replace(self, **changes)
+        token = _TRAJECTORY_CHECKED.set(True)
+        try:
+            return dataclasses.replace(self, **changes)
+        finally:
+            _TRAJECTORY_CHECKED.reset(token)
 
     def to_dict(self) -> dict:
         return {

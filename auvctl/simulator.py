@@ -18,6 +18,7 @@ CasADi's VM; Python only moves preallocated blocks between chunks.
 from __future__ import annotations
 
 import time
+import warnings
 from dataclasses import dataclass, field
 
 import casadi as ca
@@ -25,10 +26,11 @@ import numpy as np
 
 from . import controllers as ctrl_mod
 from . import model
+from .compiled import BufferedFunction, compile_loop, cse_function
 from .controllers.base import LawContext
 from .guidance import kinematics_law
-from .metrics import Metrics, compute
-from .params import FIELDS, ParamSymbols, lumped
+from .metrics import T_START, Metrics, compute
+from .params import FIELDS, N_THETA, THETA_SLICES, ParamSymbols, lumped
 from .scenarios import Scenario
 
 CHUNK = 1000
@@ -36,10 +38,12 @@ CHUNK = 1000
 # the learned shift η_ILC = (s, h, e), its first and its second time derivative.
 ILC_ETA, ILC_ETA_DOT, ILC_ETA_DDOT = slice(0, 3), slice(3, 6), slice(6, 9)
 N_ILC = 9
-N_THETA = 14
+PATHS = ("auto", "compiled", "vm")     # evaluation paths (the one list; see simulate)
 # Layout of one logged sample: state, applied τ, errors (Eq. 5, 9), ν_d, controller internals
 LOG_STATE, LOG_TAU, LOG_ERR, LOG_NU_D = slice(0, 10), slice(10, 13), slice(13, 18), slice(18, 21)
 LOG_INTERNALS = slice(21, None)
+# Layout of the carried vector z = [plant state, τ applied over the last sample, controller state]
+Z_STATE, Z_TAU_PREV, Z_CONTROLLER = slice(0, 10), slice(10, 13), slice(13, None)
 
 
 class SimulationError(RuntimeError):
@@ -60,10 +64,12 @@ class SimResult:
     internals : dict of (n, k) controller internals (e.g. θ̂_i, d̂_c for DIARC)
     metrics : Metrics (t ≥ 100 s, or the scenario's t_start)
     violations : dict per bound: count of samples and first time (s), or None
+    scenario : Scenario
+        The scenario the trial ran on (``scenario.to_dict()`` when written to a file).
     """
 
     controller: str
-    scenario: dict
+    scenario: Scenario
     t: np.ndarray
     state: np.ndarray
     tau: np.ndarray
@@ -75,28 +81,49 @@ class SimResult:
     iteration: int = 0
     info: dict = field(default_factory=dict)
 
-    def saturation_fraction(self, limits) -> list:
-        """Fraction of samples at which each input sits on a limit."""
-        tm = limits.tau_max
+    def plot(self, kind: str = "position_errors", **kw):
+        """Draw this result with :mod:`auvctl.plots` (as python-control's response objects do).
+
+        ``kind`` is one of :data:`auvctl.plots.RESULT_KINDS` ("trajectory_3d",
+        "position_errors", "angle_errors", "control_inputs", "parameter_estimates");
+        keywords go to that function. Returns the figure.
+        """
+        # The one declared exception to the layers (pyproject.toml, importlinter): core
+        # results delegate to the presentation layer lazily, only when asked to draw.
+        from . import plots
+        return plots.plot_result(self, kind, **kw)
+
+    def saturation_fraction(self, limits=None) -> list:
+        """Fraction of samples at which each input sits on a limit (default: the scenario's)."""
+        tm = (limits or self.scenario.limits).tau_max
         return [float(np.mean((self.tau[:, 0] <= 0) | (self.tau[:, 0] >= tm[0]))),
                 float(np.mean(np.abs(self.tau[:, 1]) >= tm[1])),
                 float(np.mean(np.abs(self.tau[:, 2]) >= tm[2]))]
 
 
-def world_vector(scenario: Scenario) -> np.ndarray:
-    """The numeric ``world`` input: true params, belief, θ bounds, disturbance phases."""
-    mins, maxs = scenario.belief.theta_bounds()
-    return np.concatenate([scenario.true_params.to_vector(), scenario.belief.params.to_vector(),
-                           np.concatenate(mins), np.concatenate(maxs),
-                           np.asarray(scenario.disturbance.phase, dtype=float)])
-
-
-def _split(vec, sizes):
-    out, a = [], 0
-    for n in sizes:
-        out.append(vec[a:a + n])
+def world_layout(n_phase: int) -> dict:
+    """Named slices of the ``world`` vector: true params, belief, θ bounds, phases."""
+    sizes = {"true": len(FIELDS), "belief": len(FIELDS), "theta_lo": N_THETA,
+             "theta_hi": N_THETA, "phase": n_phase}
+    out, a = {}, 0
+    for name, n in sizes.items():
+        out[name] = slice(a, a + n)
         a += n
     return out
+
+
+def world_vector(scenario: Scenario) -> np.ndarray:
+    """The numeric ``world`` input, laid out by :func:`world_layout`."""
+    mins, maxs = scenario.belief.theta_bounds()
+    parts = {"true": scenario.true_params.to_vector(),
+             "belief": scenario.belief.params.to_vector(),
+             "theta_lo": np.concatenate(mins), "theta_hi": np.concatenate(maxs),
+             "phase": np.asarray(scenario.disturbance.phase, dtype=float)}
+    layout = world_layout(len(parts["phase"]))
+    world = np.empty(sum(sl.stop - sl.start for sl in layout.values()))
+    for name, sl in layout.items():
+        world[sl] = parts[name]
+    return world
 
 
 def saturate(tau_cmd, tau_max):
@@ -114,10 +141,11 @@ def build_step(scenario: Scenario, law) -> ca.Function:
     z = ca.SX.sym("z", nz)
     t = ca.SX.sym("t")
     ilc = ca.SX.sym("ilc", N_ILC)
-    world = ca.SX.sym("world", 2 * len(FIELDS) + 2 * N_THETA + n_phase)
-    x, tau_prev, c = z[0:10], z[10:13], z[13:]
-    pv_true, pv_bel, lo, hi, phase = _split(world, (16, 16, N_THETA, N_THETA, n_phase))
-    p_true, p_bel = ParamSymbols(pv_true), ParamSymbols(pv_bel)
+    layout = world_layout(n_phase)
+    world = ca.SX.sym("world", layout["phase"].stop)
+    x, tau_prev, c = z[Z_STATE], z[Z_TAU_PREV], z[Z_CONTROLLER.start:]
+    lo, hi, phase = world[layout["theta_lo"]], world[layout["theta_hi"]], world[layout["phase"]]
+    p_true, p_bel = ParamSymbols(world[layout["true"]]), ParamSymbols(world[layout["belief"]])
 
     theta_belief = tuple(ca.vertcat(*th) for th in lumped(p_bel))
     kin = kinematics_law(t, x, ilc, p_bel, tau_prev, scenario.trajectory, scenario.kinematics,
@@ -127,8 +155,8 @@ def build_step(scenario: Scenario, law) -> ca.Function:
     phi = model.regressors(x, kin["nu_d_dot"])
     ctx = LawContext(t=t, state=x, e=e, nu_d=nu_d, nu_d_dot=kin["nu_d_dot"], phi=phi,
                      theta_belief=theta_belief,
-                     theta_lo=tuple(_split(lo, (5, 5, 4))),
-                     theta_hi=tuple(_split(hi, (5, 5, 4))), dt=scenario.dt)
+                     theta_lo=tuple(lo[sl] for sl in THETA_SLICES),
+                     theta_hi=tuple(hi[sl] for sl in THETA_SLICES), dt=scenario.dt)
     tau_cmd = law.control(ctx, c)
     tau = saturate(tau_cmd, scenario.limits.tau_max)
     c_next = law.update(ctx, c, tau)
@@ -167,7 +195,7 @@ class Loop:
         kinematics gains, dt and input limits. Parameters, belief, bounds, disturbance
         phases and the initial state stay numeric inputs, so one Loop serves all of them.
     law : DynamicsLaw
-    compile : {"auto", "compiled", "vm"}
+    path : {"auto", "compiled", "vm"}
         ``"auto"`` (default): the ``CHUNK``-step chunk is generated as C (the step from
         CasADi's CodeGenerator inside a C loop kernel, :func:`auvctl.compiled.compile_loop`),
         compiled and cached on disk if a C compiler works, else CasADi's VM is used with a
@@ -192,12 +220,17 @@ class Loop:
         when compiling was not asked for).
     """
 
-    PATHS = ("auto", "compiled", "vm")
+    PATHS = PATHS
 
-    def __init__(self, scenario: Scenario, law, compile: str = "auto") -> None:
-        if compile not in self.PATHS:
-            raise ValueError(f"Loop compile/path must be one of {self.PATHS}, got {compile!r}")
-        from .compiled import compile_loop, cse_function
+    def __init__(self, scenario: Scenario, law, path: str = "auto", **deprecated) -> None:
+        if "compile" in deprecated:       # the old keyword shadowed a builtin
+            warnings.warn("Loop(compile=...) is deprecated; use path=...", DeprecationWarning,
+                          stacklevel=2)
+            path = deprecated.pop("compile")
+        if deprecated:
+            raise TypeError(f"Loop() got unexpected keyword(s) {sorted(deprecated)}")
+        if path not in PATHS:
+            raise ValueError(f"Loop path must be one of {PATHS}, got {path!r}")
         self.law = law
         t0 = time.perf_counter()
         # common subexpressions merged: bit-identical results, ≈ 1.4× faster on the VM
@@ -205,13 +238,13 @@ class Loop:
         self._chunks: dict[int, ca.Function] = {}
         self.build_time = time.perf_counter() - t0
         self.path = "casadi-vm"
-        self.compile_info: dict = {"path": "casadi-vm", "requested": compile}
+        self.compile_info: dict = {"path": "casadi-vm", "requested": path}
         self._compiled: ca.Function | None = None
-        if compile != "vm":
+        if path != "vm":
             # generated step + a C loop kernel with build_chunk(step, CHUNK)'s signature and
             # results (auvctl.compiled), cached on disk
-            fn, info = compile_loop(self.step, CHUNK, strict=compile == "compiled")
-            self.compile_info = {**info, "requested": compile}
+            fn, info = compile_loop(self.step, CHUNK, strict=path == "compiled")
+            self.compile_info = {**info, "requested": path}
             if info["path"] == "compiled":
                 self._compiled = fn
                 self.path = "compiled"
@@ -224,7 +257,6 @@ class Loop:
 
     def run(self, scenario: Scenario, ilc: np.ndarray | None = None, progress=None):
         """Integrate the whole horizon; returns (t, log) with log of shape (n, n_log)."""
-        from .compiled import BufferedFunction
         n = scenario.n_steps
         dt = scenario.dt
         if ilc is None:
@@ -289,7 +321,7 @@ def _loop_for(scenario: Scenario, law, path: str = "auto") -> Loop:
            len(scenario.disturbance.phase), repr(law.to_dict()), type(law).__name__,
            repr(scenario.kinematics), scenario.dt, scenario.limits.tau_max, path)
     if key not in _LOOPS:
-        _LOOPS[key] = Loop(scenario, law, compile=path)
+        _LOOPS[key] = Loop(scenario, law, path=path)
     return _LOOPS[key]
 
 
@@ -321,7 +353,7 @@ def violations(t: np.ndarray, state: np.ndarray, limits) -> dict:
 
 def simulate(scenario: Scenario, controller="ismc", ilc: np.ndarray | None = None,
              strict: bool = False, progress=None, iteration: int = 0,
-             t_start: float = 100.0, path: str = "auto") -> SimResult:
+             t_start: float = T_START, path: str = "auto") -> SimResult:
     """Run one trial of ``controller`` on ``scenario``.
 
     Parameters
@@ -346,8 +378,8 @@ def simulate(scenario: Scenario, controller="ismc", ilc: np.ndarray | None = Non
     -------
     SimResult
     """
-    if path not in Loop.PATHS:
-        raise ValueError(f"path must be one of {Loop.PATHS}, got {path!r}")
+    if path not in PATHS:
+        raise ValueError(f"path must be one of {PATHS}, got {path!r}")
     if not isinstance(scenario, Scenario):
         raise ValueError(f"scenario must be a Scenario, got {type(scenario).__name__}")
     law = ctrl_mod.make(controller)
@@ -366,7 +398,7 @@ def simulate(scenario: Scenario, controller="ismc", ilc: np.ndarray | None = Non
     errors = log[:, LOG_ERR]
     metrics = compute(t, errors, t_start) if t[-1] >= t_start else None
     return SimResult(
-        controller=law.name, scenario=scenario.to_dict(), t=t, state=state, tau=log[:, LOG_TAU],
+        controller=law.name, scenario=scenario, t=t, state=state, tau=log[:, LOG_TAU],
         errors=errors, nu_d=log[:, LOG_NU_D], internals=law.unpack(log[:, LOG_INTERNALS]),
         metrics=metrics,
         violations=viol, iteration=iteration,

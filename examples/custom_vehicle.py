@@ -11,12 +11,13 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 
 import casadi as ca
 
 import auvctl
-from auvctl import io as run_io
-from auvctl import reference
+from auvctl import results as files
+from auvctl.spec import RunSpec
 
 
 def figure_eight(t):
@@ -40,24 +41,25 @@ def main(argv=None) -> int:
 
     vehicle = auvctl.AUVParams.nominal().scaled({"m11": 1.2, "m22": 1.2, "m33": 1.2,
                                                  "Xu": 1.3, "Xuu": 1.3})
-    path = reference.Trajectory(figure_eight, args.duration, name="figure-eight")
-    sc = auvctl.Scenario.for_trajectory(path, disturbance=current, true_params=vehicle,
-                                        deviation="random", seed=7, name="figure-eight")
-    results = [auvctl.simulate(sc, c) for c in ("ismc", "diarc")]
+    # One run specification: the functions by reference (this file), the vehicle inline, so
+    # `auvctl simulate --config OUT/config.json` re-runs exactly this study.
+    here = Path(__file__).resolve()
+    spec = RunSpec(trajectory=f"{here}:figure_eight", disturbance=f"{here}:current",
+                   controller=("ismc", "diarc"), duration=args.duration, deviation="random",
+                   seed=7, vehicle=vehicle.to_dict())
+    run = spec.build()
+    results = [auvctl.simulate(run.scenario, law) for law in run.laws]
     for r in results:
         m = r.metrics
         text = "no metrics (run ≤ 100 s)" if m is None else \
             f"total MAE {m.total_mae:.4f}, total MSE {m.total_mse:.4f}"
         print(f"{r.controller}: {text}")
-    spec = dict(run_io.SPEC_DEFAULTS, trajectory="examples/custom_vehicle.py:figure_eight",
-                disturbance="examples/custom_vehicle.py:current", controller=["ismc", "diarc"],
-                duration=args.duration, deviation="random", seed=7)
     import matplotlib
     matplotlib.use("Agg")
-    note = ("written by examples/custom_vehicle.py with a modified vehicle (see 'scenario'): "
-            "re-run the script, not 'auvctl simulate --config'")
-    written = run_io.save_run(args.out, results, sc, {"spec": spec, "note": note})
-    print(f"wrote {len(written)} files to {args.out}", file=sys.stderr)
+    config = files.make_config(run.spec, results, run.files, command="simulate")
+    written = files.save_run(args.out, results, config)
+    print(f"wrote {len(written)} files to {args.out} (re-run: auvctl simulate --config "
+          f"{Path(args.out) / 'config.json'})", file=sys.stderr)
     return 0
 
 

@@ -26,7 +26,7 @@ VARIANTS = {
     "ismc": "ismc",
     "diarc (paper gains)": DIARC(),
     "diarc, adaptation off": DIARC(DIARCGains(adapt=False)),
-    "diarc, converging LS": DIARC(DIARCGains(alpha=(0.01,) * 3, nu=(0.01,) * 3,
+    "diarc, converging LS": DIARC(DIARCGains(alpha=(0.01,) * 3, nu_norm=(0.01,) * 3,
                                              gamma0=(1e4,) * 3, rho_M=(1e6,) * 3)),
     "diarc, rho_M = 1e5": DIARC(DIARCGains(rho_M=(1e5,) * 3)),
     "diarc, tau_f = 1 s": DIARC(DIARCGains(tau_f=1.0)),

@@ -1,6 +1,6 @@
 """Freeze the shared kinematics gains on a case that is not one of the paper's four.
 
-Protocol (DESIGN.md, "Comparing fairly"): one grid search, on a tuning mission that the
+Protocol (docs/protocol.md, "Comparing fairly"): one grid search, on a tuning mission that the
 paper never runs — a straight leg with a 10 m depth step, then a 60 m-radius turn — with
 Disturbance 1 at phases the paper does not use, the paper's parameter deviations and the
 paper's start-up (u = 0.01 m/s, a 1.5/1.0/0.5 m offset). The objective is the sum of ISMC's

@@ -1,6 +1,6 @@
 """Shared test configuration and independent numpy transcriptions of the paper's references.
 
-The transcriptions below are written from the paper's text (Eq. 33 with the DESIGN.md fix that
+The transcriptions below are written from the paper's text (Eq. 33 with the fix of docs/paper.md that
 the first piecewise block is x_d, and Eq. 36), not from ``auvctl.reference``; they are the
 references the library is checked against.
 """
@@ -31,7 +31,7 @@ def _eq33_branch(t: float):
     """
     k = min(int(math.floor(t / 100.0)), 9)
     s = C * (t - 100.0 * k)
-    # x_d (first block of Eq. 33, relabelled per DESIGN.md)
+    # x_d (first block of Eq. 33, relabelled per docs/paper.md)
     if k in (0, 4, 8):
         x = (1.5 * t - {0: 0.0, 4: 600.0, 8: 1200.0}[k], 1.5, 0.0)
     elif k in (2, 6):

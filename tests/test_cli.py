@@ -10,7 +10,6 @@ import json
 import os
 import sys
 import tempfile
-import types
 from pathlib import Path
 
 import numpy as np
@@ -18,9 +17,11 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from auvctl import Scenario, cli
-from auvctl import io as run_io
+from auvctl import Scenario, paper
+from auvctl import results as run_io
 from auvctl.cli import main
+from auvctl.report import format_report
+from auvctl.spec import RunSpec
 
 FAST = ["--duration", "5", "--dt", "0.05", "--sim-path", "vm"]
 RUN_KEYS = {"controller", "iteration", "metrics", "violations", "saturation", "case"}
@@ -99,10 +100,11 @@ def test_json_stdout_is_one_object(capsys):
         assert set(r["violations"]) == BOUNDS
         assert all(set(v) == {"count", "first_t"} for v in r["violations"].values())
         assert len(r["saturation"]) == 3 and all(0 <= s <= 1 for s in r["saturation"])
-        assert r["case"]["trajectory"] == "helical" and r["case"]["disturbance"] == "1"
-        assert r["case"]["n_steps"] == 100
-    # progress and logs on stderr only (stderr is not a TTY here: start/finish lines)
-    assert "ismc" in err and "done" in err and "Traceback" not in err
+        assert r["case"] == "helical-d1"
+    assert doc["case"]["trajectory"] == "helical" and doc["case"]["disturbance"] == "1"
+    assert doc["case"]["n_steps"] == 100
+    # logs on stderr only (stderr is not a TTY here: no bar, one summary line)
+    assert "2 run(s)" in err and "Traceback" not in err
 
 
 def test_short_run_prints_note_instead_of_table(capsys):
@@ -142,8 +144,8 @@ def test_table_out_folder_and_config_rerun(capsys, tmp_path):
         assert npz["errors"].shape == (n, 5) and npz["nu_d"].shape == (n, 3)
         assert npz["internal_theta_hat1"].shape == (n, 5)
     cfg = run_io.load_config(out_dir / "config.json")
-    assert cfg["spec"]["controller"] == ["ismc", "diarc"]
-    assert cfg["spec"]["duration"] == 110.0 and cfg["spec"]["dt"] == 0.05
+    assert cfg["spec"].controller == ("ismc", "diarc")
+    assert cfg["spec"].duration == 110.0 and cfg["spec"].dt == 0.05
     assert {"auvctl", "casadi", "numpy", "python"} <= set(cfg["versions"])
     assert cfg["scenario"]["name"] == "helical-d1"
     assert set(cfg["simulation_path"]) == {"ismc", "diarc"}
@@ -166,18 +168,19 @@ def test_user_trajectory_and_disturbance_files_run(capsys, tmp_path, user_files,
                          "--out", out_dir)
     assert code == 0, err
     doc = json.loads(out)
-    case = doc["runs"][0]["case"]
+    case = doc["case"]
+    assert doc["runs"][0]["case"] == "traj.leg"
     assert case["trajectory"] == "traj.leg" and case["disturbance"] == "dist.current"
     assert case["x0"][:3] == [0.0, 0.0, 10.0]            # the first reference point
     cfg = run_io.load_config(out_dir / "config.json")
-    assert cfg["spec"]["trajectory"] == f"{traj.resolve()}:leg"
+    assert cfg["spec"].trajectory == f"{traj.resolve()}:leg"
     assert len(cfg["files"]["trajectory"]["sha256"]) == 64
     # a relative FILE path and --initial work too
     monkeypatch.chdir(tmp_path)
     code, out, err = run(capsys, "simulate", "--trajectory", "traj.py:leg", "--initial=-1,2,3",
                          *FAST, "--json")
     assert code == 0, err
-    assert json.loads(out)["runs"][0]["case"]["x0"][:3] == [-1.0, 2.0, 3.0]
+    assert json.loads(out)["case"]["x0"][:3] == [-1.0, 2.0, 3.0]
     # re-running a config after the file changed warns on stderr
     traj.write_text(TRAJ_PY + "\n# edited\n")
     code, out, err = run(capsys, "simulate", "--config", out_dir / "config.json", "--json",
@@ -190,8 +193,8 @@ def test_random_deviation_draws_and_records_a_seed(capsys):
     assert code == 0, err
     doc = json.loads(out)
     seed = doc["spec"]["seed"]
-    assert isinstance(seed, int) and f"--seed {seed}" in err
-    assert doc["runs"][0]["case"]["seed"] == seed
+    assert isinstance(seed, int) and f"drew seed {seed}" in err
+    assert doc["case"]["seed"] == seed
 
 
 @pytest.mark.parametrize("func,strict", [("spin", True), ("blowup", False)])
@@ -272,6 +275,8 @@ def test_bad_input_is_exit_2_with_one_line(capsys, tmp_path, user_files, args, f
     assert "Traceback" not in err
     assert len(err.strip().splitlines()) == 1, err
     assert field in err
+    if field != "--frobnicate":                        # argparse's own message otherwise
+        assert err.startswith(f"auvctl simulate: error: {field}: "), err
     assert set(tmp_path.iterdir()) == before          # nothing written
 
 
@@ -289,13 +294,16 @@ def test_load_config_errors(tmp_path):
     p.write_text("[1, 2]")
     with pytest.raises(ValueError, match="JSON object"):
         run_io.load_config(p)
-    p.write_text(json.dumps({"format": run_io.CONFIG_FORMAT, "version": 1,
-                             "spec": {"trajectory": "helical"}}))
+    p.write_text(json.dumps({"format": run_io.CONFIG_FORMAT, "version": 1}))
     with pytest.raises(ValueError, match="missing key"):
         run_io.load_config(p)
-    spec = dict(run_io.SPEC_DEFAULTS, duration="long")
-    p.write_text(json.dumps({"format": run_io.CONFIG_FORMAT, "version": 1, "spec": spec}))
-    with pytest.raises(ValueError, match="spec.duration"):
+    p.write_text(json.dumps({"format": run_io.CONFIG_FORMAT, "version": 1,
+                             "spec": {"trajectory": "helical", "colour": "red"}}))
+    with pytest.raises(ValueError, match="unknown key"):
+        run_io.load_config(p)
+    spec = dict(RunSpec().to_dict(), duration="long")
+    p.write_text(json.dumps({"format": run_io.CONFIG_FORMAT, "version": 2, "spec": spec}))
+    with pytest.raises(ValueError, match="duration"):
         run_io.load_config(p)
     with pytest.raises(ValueError, match="does not exist"):
         run_io.load_config(tmp_path / "absent.json")
@@ -304,60 +312,53 @@ def test_load_config_errors(tmp_path):
 # --------------------------------------------------------------------------- paper column
 
 def test_paper_case_detection_and_values():
-    assert run_io.paper_table_key(Scenario.paper("combined", 1)) == "table1"
-    assert run_io.paper_table_key(Scenario.paper("combined", 2)) == "table2"
-    assert run_io.paper_table_key(Scenario.paper("helical", 1)) == "table3"
-    assert run_io.paper_table_key(Scenario.paper("helical", 2)) == "table4"
-    assert run_io.paper_table_key(Scenario.paper("helical", 1, duration=110.0)) is None
-    assert run_io.paper_table_key(Scenario.paper("helical", 1, "none")) is None
-    assert run_io.paper_table_key(Scenario.paper("helical", None)) is None
-    assert run_io.paper_values("table3", "ismc")["total_mae"] == 3.0078
-    assert run_io.paper_values("table4", "larc", 0)["total_mae"] == 1.5504   # LARC-1
-    assert run_io.paper_values("table4", "larc", 1)["total_mae"] == 1.0766   # LARC-2
-    assert run_io.paper_values(None, "ismc") is None
+    assert paper.paper_table_key(Scenario.paper("combined", 1)) == "table1"
+    assert paper.paper_table_key(Scenario.paper("combined", 2)) == "table2"
+    assert paper.paper_table_key(Scenario.paper("helical", 1)) == "table3"
+    assert paper.paper_table_key(Scenario.paper("helical", 2)) == "table4"
+    assert paper.paper_case(Scenario.paper("helical", 2)) == "helical-d2"
+    assert paper.paper_table_key(Scenario.paper("helical", 1, duration=110.0)) is None
+    assert paper.paper_table_key(Scenario.paper("helical", 1, "none")) is None
+    assert paper.paper_table_key(Scenario.paper("helical", None)) is None
+    assert paper.paper_values("table3", "ismc")["total_mae"] == 3.0078
+    assert paper.paper_values("table4", "larc", 0) is None                 # plain DIARC
+    assert paper.paper_values("table4", "larc", 1)["total_mae"] == 1.5504   # LARC-1
+    assert paper.paper_values("table4", "larc", 2)["total_mae"] == 1.0766   # LARC-2
+    assert paper.paper_values("table3", "larc", 1)["total_mae"] == paper.paper_tables()[
+        "table3"]["LARC"]["total_mae"]
+    assert paper.paper_values(None, "ismc") is None
+    assert paper.case_label("helical-d1") == "helical-d1 (Table 3)"
 
 
 def test_report_has_a_paper_column_for_paper_cases():
     scenario = Scenario.paper("helical", 1)
-    paper = run_io.paper_values("table3", "diarc")
-    run = {"controller": "diarc", "iteration": 0, "metrics": paper, "paper": paper,
+    values = paper.paper_values("table3", "diarc")
+    run = {"controller": "diarc", "iteration": 0, "metrics": values, "paper": values,
            "violations": {b: {"count": 0, "first_t": None} for b in BOUNDS},
            "saturation": [0.0, 0.0, 0.0]}
     summary = {"case": run_io.case_dict(scenario), "runs": [run]}
-    text = cli.format_report(summary, scenario)
+    text = format_report(summary, scenario)
     header = next(ln for ln in text.splitlines() if ln.startswith("Performance index"))
     assert "DIARC (paper)" in header and "Table 3" in text
     row = next(ln for ln in text.splitlines() if ln.startswith("MAE(ψ_e)"))
     assert row.split()[-2:] == ["1.2420", "1.2420"]
 
 
-# --------------------------------------------------------------------------- extension hook
-
-def test_extension_modules_register_subcommands(capsys, monkeypatch):
-    def register(subparsers):
-        p = subparsers.add_parser("fake", help="a test command")
-        p.add_argument("--n", type=int, default=3)
-        p.set_defaults(func=lambda args: args.n)
-
-    mod = types.ModuleType("auvctl.bench")
-    mod.register = register
-    monkeypatch.setitem(sys.modules, "auvctl.bench", mod)
-    assert main(["fake", "--n", "0"]) == 0
-    assert main(["fake"]) == 3
-    capsys.readouterr()
+def test_config_v1_files_still_run(capsys, tmp_path):
+    """A config written by auvctl 0.1 (spec without vehicle/gains/sim_path) re-runs."""
+    v1 = {"trajectory": "helical", "disturbance": "1", "controller": ["ismc"],
+          "duration": 5.0, "dt": 0.05, "deviation": "paper", "seed": None, "initial": None,
+          "strict": False}
+    path = tmp_path / "config.json"
+    path.write_text(json.dumps({"format": run_io.CONFIG_FORMAT, "version": 1, "spec": v1}))
+    code, out, err = run(capsys, "simulate", "--config", path, "--sim-path", "vm", "--json")
+    assert code == 0, err
+    assert json.loads(out)["spec"]["duration"] == 5.0
 
 
-def test_extension_with_broken_dependency_is_reported(capsys, monkeypatch):
-    real = cli.importlib.import_module
-
-    def fake_import(name, *a, **k):
-        if name == "auvctl.montecarlo":
-            raise ModuleNotFoundError("No module named 'dask'", name="dask")
-        return real(name, *a, **k)
-
-    monkeypatch.setattr(cli.importlib, "import_module", fake_import)
-    code, _, err = run(capsys, "simulate", *FAST)
-    assert code == 1 and "dask" in err and "Traceback" not in err
+def test_reserved_controller_says_so(capsys):
+    code, _, err = run(capsys, "simulate", *FAST, "--controller", "larc")
+    assert code == 2 and "reserved" in err and "allowed now" in err
 
 
 # --------------------------------------------------------------------------- fuzz
@@ -413,7 +414,7 @@ def test_fuzz_config_files_never_escape(capsys, raw, spec_changes, duration, dt,
         code = main(["simulate", "--config", str(path), "--sim-path", "vm"])
         _, err = capsys.readouterr()
         assert code == 2 and "Traceback" not in err
-        spec = dict(run_io.SPEC_DEFAULTS, duration=duration, dt=dt, **spec_changes)
+        spec = dict(RunSpec().to_dict(), duration=duration, dt=dt, **spec_changes)
         cfg = {"format": run_io.CONFIG_FORMAT, "version": 1, "spec": spec}
         if drop == "spec" or drop in ("format", "version"):
             cfg.pop(drop)

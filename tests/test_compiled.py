@@ -147,11 +147,11 @@ def test_fallback_to_vm_with_warning(monkeypatch, tmp_path, cc):
     t, log = loop.run(scn)
     assert log.shape[0] == scn.n_steps and np.isfinite(log).all()
     with pytest.raises(compiled.CompileError):
-        Loop(scn, ctrl_mod.make("ismc"), compile="compiled")
+        Loop(scn, ctrl_mod.make("ismc"), path="compiled")
     # the VM path never looks for a compiler
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        assert Loop(scn, ctrl_mod.make("ismc"), compile="vm").path == "casadi-vm"
+        assert Loop(scn, ctrl_mod.make("ismc"), path="vm").path == "casadi-vm"
 
 
 def test_bad_path_names():
@@ -159,8 +159,15 @@ def test_bad_path_names():
     with pytest.raises(ValueError, match="path"):
         simulate(scn, "ismc", path="gpu")
     with pytest.raises(ValueError, match="compile"):
-        Loop(scn, ctrl_mod.make("ismc"), compile="fast")
+        Loop(scn, ctrl_mod.make("ismc"), path="fast")
 
 
 def test_chunk_is_the_documented_size():
     assert CHUNK == 1000
+
+
+def test_loop_compile_keyword_is_a_deprecated_alias():
+    scn = Scenario.paper("helical", 1, duration=1.0)
+    with pytest.warns(DeprecationWarning, match="path="):
+        loop = Loop(scn, ctrl_mod.make("ismc"), compile="vm")
+    assert loop.path == "casadi-vm"

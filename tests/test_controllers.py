@@ -98,8 +98,15 @@ def test_gain_validation_names_the_field():
         ISMCGains(lam=0.0)
     with pytest.raises(ValueError, match="needs 3 values"):
         DIARCGains(eps=(1.0, 2.0))
-    with pytest.raises(ValueError, match="DIARCGains.nu "):
-        DIARCGains(nu=(10.0, 0.0, 10.0))
+    with pytest.raises(ValueError, match="DIARCGains.nu_norm "):
+        DIARCGains(nu_norm=(10.0, 0.0, 10.0))
+
+
+def test_deprecated_nu_alias_warns_and_maps_to_nu_norm():
+    with pytest.warns(DeprecationWarning, match="nu_norm"):
+        g = DIARCGains(nu=(1.0, 2.0, 3.0))
+    assert g.nu_norm == (1.0, 2.0, 3.0) and g.nu is None
+    assert "nu" not in DIARC(g).to_dict()["gains"]
 
 
 def test_estimates_move_toward_truth_without_disturbance():

@@ -37,6 +37,14 @@ def test_custom_vehicle_smoke(tmp_path):
     assert {"config.json", "metrics.json", "trajectory_3d.png"} <= files
     cfg = json.loads((tmp_path / "o" / "config.json").read_text())
     assert cfg["scenario"]["true_params"]["m11"] == 215.0 * 1.2
+    # the saved config re-runs the custom vehicle exactly (issue: --config could not)
+    p2 = subprocess.run([sys.executable, "-m", "auvctl.cli", "simulate", "--config",
+                         str(tmp_path / "o" / "config.json"), "--json"],
+                        capture_output=True, text=True, cwd=tmp_path)
+    assert p2.returncode == 0, p2.stderr
+    saved = json.loads((tmp_path / "o" / "metrics.json").read_text())
+    rerun = json.loads(p2.stdout)
+    assert [r["metrics"] for r in rerun["runs"]] == [r["metrics"] for r in saved["runs"]]
 
 
 def test_diarc_evidence_quick(tmp_path):

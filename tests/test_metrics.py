@@ -21,7 +21,7 @@ def test_mae_mse_hand_example():
 
 
 def test_paper_total_is_sum():
-    # Table 1, LARC: 0.0209 + 0.0824 + 0.0371 + 0.8522 + 0.4282 = 1.4208 (DESIGN.md)
+    # Table 1, LARC: 0.0209 + 0.0824 + 0.0371 + 0.8522 + 0.4282 = 1.4208 (docs/paper.md, "Metrics")
     assert 0.0209 + 0.0824 + 0.0371 + 0.8522 + 0.4282 == pytest.approx(1.4208)
 
 

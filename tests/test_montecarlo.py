@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import argparse
 import csv
 import json
 import math
@@ -11,6 +10,8 @@ import numpy as np
 import pytest
 
 from auvctl import montecarlo as mc
+from auvctl import results
+from auvctl.cli import main
 from auvctl.metrics import AXES
 from auvctl.scenarios import Scenario
 
@@ -89,12 +90,12 @@ def test_quantiles_count_failures_as_worst():
     assert mc._quantile(x, 0.5) == 2.5
     assert mc._quantile(x, 0.95) == math.inf
     assert mc._stats(x)["worst"] == math.inf
-    assert mc._jsonable({"a": math.inf}) == {"a": None}
+    assert results.jsonable({"a": math.inf}) == {"a": None}
 
 
 @pytest.mark.parametrize("kw, match", [
     (dict(runs=0), "runs"), (dict(seed=-1), "seed"), (dict(workers=0), "workers"),
-    (dict(controllers=("lqr",)), "unknown controller"), (dict(path="gpu"), "path"),
+    (dict(controllers=("lqr",)), "controller"), (dict(path="gpu"), "path"),
     (dict(scheduler="localhost"), "scheduler"),
 ])
 def test_bad_arguments(base, kw, match):
@@ -108,10 +109,7 @@ def test_too_short_for_metrics():
 
 
 def _cli(argv):
-    parser = argparse.ArgumentParser(prog="auvctl")
-    mc.register(parser.add_subparsers(dest="command"))
-    args = parser.parse_args(argv)
-    return args.func(args)
+    return main(argv)
 
 
 def test_cli_json_and_out(tmp_path, capsys, serial):
@@ -122,9 +120,14 @@ def test_cli_json_and_out(tmp_path, capsys, serial):
     d = json.loads(out)
     assert d["summary"]["diarc"]["total_mae"]["median"] == pytest.approx(
         serial.summary["diarc"]["total_mae"]["median"], rel=0, abs=0)
-    assert "4/4" in err
+    assert "4 samples in" in err
+    assert [(r["controller"], r["sample"]) for r in d["runs"]] == [
+        (c, i) for i in range(4) for c in ("ismc", "diarc")]
+    assert d["runs"][2]["metrics"]["total_mae"] == serial.total_mae["ismc"][1]
     folder = tmp_path / "mc"
-    assert json.loads((folder / "montecarlo.json").read_text())["runs"] == 4
+    assert json.loads((folder / "montecarlo.json").read_text())["n_samples"] == 4
+    assert (folder / "montecarlo.json").stat().st_mode & 0o777 == (
+        (folder / "montecarlo_samples.csv").stat().st_mode & 0o777)
     rows = list(csv.DictReader((folder / "montecarlo_samples.csv").open()))
     assert len(rows) == 4 and float(rows[0]["ismc_total_mae"]) == serial.total_mae["ismc"][0]
     assert {f"diarc_mae_{a}" for a in AXES} <= set(rows[0])
@@ -156,7 +159,7 @@ def test_cli_user_trajectory_file_reaches_workers(tmp_path, capsys):
 def test_cli_bad_input(capsys, argv):
     assert _cli(["montecarlo", *argv]) == 2
     out, err = capsys.readouterr()
-    assert out == "" and err.count("\n") == 1 and err.startswith("auvctl montecarlo:")
+    assert out == "" and err.count("\n") == 1 and err.startswith("auvctl montecarlo: error: ")
 
 
 def test_dask_matches_local(base, serial):

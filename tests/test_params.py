@@ -19,7 +19,7 @@ from auvctl.params import (
     make_belief,
 )
 
-# DESIGN.md "Reading the paper": Pettersen & Egeland 1999 as used by later papers.
+# docs/paper.md, "The nominal vehicle": Pettersen & Egeland 1999 as used by later papers.
 NOMINAL = dict(m11=215.0, m22=265.0, m33=265.0, m55=80.0, m66=80.0,
                Xu=70.0, Xuu=100.0, Yv=100.0, Yvv=200.0, Zw=100.0, Zww=200.0,
                Mq=50.0, Mqq=100.0, Nr=50.0, Nrr=100.0, restoring=36.26)
@@ -163,7 +163,7 @@ unit = st.floats(min_value=-1.0, max_value=1.0, allow_nan=False)
 @given(params_strategy, st.lists(unit, min_size=len(FIELDS), max_size=len(FIELDS)),
        st.floats(min_value=0.0, max_value=0.5), st.floats(min_value=0.0, max_value=0.6))
 def test_bounds_contain_truth_for_any_deviation(values, fractions, dmax_in, dmax_rot):
-    """belief = true × (1 − δ) with |δ| ≤ δ_max ⇒ lumped(true) ∈ theta_bounds (DESIGN.md)."""
+    """belief = true × (1 − δ) with |δ| ≤ δ_max ⇒ lumped(true) ∈ theta_bounds (docs/paper.md)."""
     true = AUVParams(**values)
     dev = Deviation(inertia=dmax_in, rotational=dmax_rot)
     belief_values = {}

@@ -1,4 +1,4 @@
-"""Reference trajectories: Eq. 33 (x_d block first, DESIGN.md) and Eq. 36, path angles."""
+"""Reference trajectories: Eq. 33 (x_d block first, docs/paper.md) and Eq. 36, path angles."""
 
 from __future__ import annotations
 

@@ -52,7 +52,6 @@ class LawContext:
     dt: float
 
 
-INERTIA_INDEX = (4, 4, 3)   # Θ = [θ15, θ25, θ34] inside θ1, θ2, θ3
 
 
 def robust_bound(phi, lo, hi, D_max, dc_max):

@@ -9,21 +9,23 @@
 
 θ̂_i is driven by projected, rate-limited least squares (Eqs. 15, 28–30) on the filtered
 regression 0 = ψ_iᵀθ_i + τ_i + D_i, ψ_i = [φ_i without its −ν̇_d entry; −ν̇_i] filtered by
-H_f(s) = 1/(τ_f s + 1) (DESIGN.md on Eq. 28); the filtered acceleration is −(ν_i − H_f ν_i)/τ_f,
+H_f(s) = 1/(τ_f s + 1) (docs/paper.md on Eq. 28); the filtered acceleration is −(ν_i − H_f ν_i)/τ_f,
 so no measured signal is differentiated.
 """
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+import warnings
+from dataclasses import asdict, dataclass, field
 
 import casadi as ca
 import numpy as np
 
 from .. import adaptation
+from ..params import LUMPED_SIZES as SIZES  # (5, 5, 4): θ1, θ2, θ3 of Eq. 21
+from ..params import N_THETA, THETA_SLICES, lumped
 from .base import DynamicsLaw, LawContext, check_positive, robust_bound
 
-SIZES = (5, 5, 4)
 NU_INDEX = (5, 8, 9)   # u, q, r in the state vector
 
 
@@ -36,8 +38,12 @@ class DIARCGains:
     before each step, so one step can overshoot it by α_i·dt·trace Γ_i), ``tau_f`` = 0.2 s
     (regression filter, well above dt and below the vehicle's time constants of several
     seconds), ``adapt`` (False freezes θ̂ at the belief and d̂ at 0:
-    the fixed-model law). ``nu`` must be > 0: with ν_i = 0 the explicit covariance step can
-    make Γ indefinite.
+    the fixed-model law). ``nu_norm`` (ν_i of Eq. 29, a normalisation constant, not the
+    velocity vector ν) must be > 0: with ν_i = 0 the explicit covariance step can make Γ
+    indefinite. ``tau_f`` is the time constant of the regression filter H_f; the filtered
+    applied input it produces is the state block ``tau_filt``.
+
+    ``nu=`` is the deprecated spelling of ``nu_norm=`` (warns; removed in 0.3).
 
     With the paper's α, ν and Γ(0), Γ_i grows to trace ρ_M within seconds and Eq. 30 then
     freezes it, so the estimator acts as a fixed-gain normalised gradient that tracks the
@@ -47,7 +53,7 @@ class DIARCGains:
     k: tuple = (2.0, 90.0, 12.5)                 # k_su, k_sq, k_sr
     eps: tuple = (3000.0, 3000.0, 3000.0)        # ε_i
     dc_max: tuple = (10.0, 20.0, 10.0)           # d_cimax
-    nu: tuple = (10.0, 10.0, 10.0)               # ν_i (normalisation, Eq. 29)
+    nu_norm: tuple = (10.0, 10.0, 10.0)          # ν_i (normalisation, Eq. 29)
     alpha: tuple = (10.0, 1.0, 1.0)              # α_i forgetting factors (Eq. 30)
     gamma0: tuple = (1.0, 1.0, 1.0)              # Γ_i(0) = γ0_i · I
     rate_max: tuple = (10.0, 10.0, 10.0)         # θ̇_Mi
@@ -57,9 +63,15 @@ class DIARCGains:
     rho_M: tuple = (1000.0, 1000.0, 1000.0)      # ρ_Mi (chosen)
     tau_f: float = 0.2                           # H_f time constant, s (chosen)
     adapt: bool = True
+    nu: tuple | None = field(default=None, repr=False, compare=False)   # deprecated alias
 
     def __post_init__(self) -> None:
-        for name in ("k", "eps", "dc_max", "nu", "alpha", "gamma0", "rate_max", "gamma_dc",
+        if self.nu is not None:
+            warnings.warn("DIARCGains(nu=...) is deprecated; use nu_norm=... (ν_i of Eq. 29)",
+                          DeprecationWarning, stacklevel=3)
+            object.__setattr__(self, "nu_norm", self.nu)
+            object.__setattr__(self, "nu", None)
+        for name in ("k", "eps", "dc_max", "nu_norm", "alpha", "gamma0", "rate_max", "gamma_dc",
                      "rate_max_dc", "D_max", "rho_M"):
             vals = check_positive("DIARCGains", name, getattr(self, name),
                                   allow_zero=name in ("dc_max", "alpha", "D_max"))
@@ -73,7 +85,7 @@ class DIARCGains:
 
 
 def _layout():
-    """Offsets of the controller state blocks: θ̂_i, Γ_i, d̂, ψ_f,i, ν_f, τ_f."""
+    """Offsets of the controller state blocks: θ̂_i, Γ_i, d̂, ψ_f,i, ν_f, H_f τ."""
     off, blocks = 0, {}
     for i, n in enumerate(SIZES):
         blocks[f"theta{i}"] = (off, off + n); off += n
@@ -83,7 +95,7 @@ def _layout():
     for i, n in enumerate(SIZES):
         blocks[f"psi_f{i}"] = (off, off + n - 1); off += n - 1
     blocks["nu_f"] = (off, off + 3); off += 3
-    blocks["tau_f"] = (off, off + 3); off += 3
+    blocks["tau_filt"] = (off, off + 3); off += 3
     return blocks, off
 
 
@@ -103,7 +115,6 @@ class DIARC(DynamicsLaw):
 
     def initial_state(self, belief) -> np.ndarray:
         """θ̂_i(0) = the belief's θ_i (inside Ω_θ), Γ_i(0) = γ0_i I, filters and d̂ at 0."""
-        from ..params import lumped
         c = np.zeros(STATE_SIZE)
         for i, th in enumerate(lumped(belief.params)):
             a, b = BLOCKS[f"theta{i}"]
@@ -149,7 +160,7 @@ class DIARC(DynamicsLaw):
         g = self.gains
         dt = ctx.dt
         a = dt / g.tau_f
-        tau_f = self._get(c, "tau_f")
+        tau_filt = self._get(c, "tau_filt")     # H_f τ, the filtered applied input
         psi_f = self.regression(ctx, c)
         parts = {}
         for i, n in enumerate(SIZES):
@@ -157,8 +168,8 @@ class DIARC(DynamicsLaw):
             Gamma = ca.reshape(self._get(c, f"Gamma{i}"), n, n)
             if g.adapt:
                 theta_next, Gamma_next, _ = adaptation.ls_update(
-                    theta_hat, Gamma, psi_f[i], tau_f[i], ctx.theta_lo[i],
-                    ctx.theta_hi[i], g.rate_max[i], g.nu[i], g.alpha[i], g.rho_M[i], dt)
+                    theta_hat, Gamma, psi_f[i], tau_filt[i], ctx.theta_lo[i],
+                    ctx.theta_hi[i], g.rate_max[i], g.nu_norm[i], g.alpha[i], g.rho_M[i], dt)
             else:
                 theta_next, Gamma_next = theta_hat, Gamma
             parts[f"theta{i}"] = theta_next
@@ -174,7 +185,7 @@ class DIARC(DynamicsLaw):
         nu = ca.vertcat(*[ctx.state[j] for j in NU_INDEX])
         nu_f = self._get(c, "nu_f")
         parts["nu_f"] = nu_f + a * (nu - nu_f)
-        parts["tau_f"] = tau_f + a * (tau - tau_f)
+        parts["tau_filt"] = tau_filt + a * (tau - tau_filt)
         return ca.vertcat(*[parts[name] for name in BLOCKS])
 
     def log(self, c):
@@ -182,8 +193,11 @@ class DIARC(DynamicsLaw):
         return ca.vertcat(c[0:BLOCKS["theta2"][1]], c[BLOCKS["d_hat"][0]:BLOCKS["d_hat"][1]])
 
     def unpack(self, log: np.ndarray) -> dict:
-        return {"theta_hat1": log[:, 0:5], "theta_hat2": log[:, 5:10],
-                "theta_hat3": log[:, 10:14], "d_hat": log[:, 14:17]}
+        out = {f"theta_hat{i + 1}": log[:, sl] for i, sl in enumerate(THETA_SLICES)}
+        out["d_hat"] = log[:, N_THETA:N_THETA + 3]
+        return out
 
     def to_dict(self) -> dict:
-        return {"name": self.name, "gains": asdict(self.gains)}
+        gains = asdict(self.gains)
+        gains.pop("nu")
+        return {"name": self.name, "gains": gains}

@@ -7,11 +7,13 @@ Global integral sliding surface (Jiang, Guo & Yu, CCDC 2018) per velocity channe
 with a nominal-model equivalent control (the controller's belief, never the truth) and a
 boundary-layer switching term (Slotine & Li 1991):
 
-    τ_i = −φ_iᵀθ_belief,i − Θ_belief,i λ e_i − k_i S_i − η_i sat(S_i / φ_i).
+    τ_i = −φ_iᵀθ_belief,i − Θ_belief,i λ e_i − k_i S_i − η_i sat(S_i / b_i),
 
-Gain rule ("Comparing fairly", DESIGN.md): k_i equals DIARC's linear gain, η_i equals DIARC's
-robust bound h_i (Eq. 27, same D_max and d_cmax), and the layer φ_i = 4ε_i/h_i so that inside it
-the switching term equals DIARC's robust term −h_i² e_i/(4ε_i).
+with φ_i the regressor of Eq. 20 and b_i the boundary-layer width.
+
+Gain rule (docs/protocol.md, "Comparing fairly"): k_i equals DIARC's linear gain, η_i equals
+DIARC's robust bound h_i (Eq. 27, same D_max and d_cmax), and the layer b_i = 4ε_i/h_i so that
+inside it the switching term equals DIARC's robust term −h_i² e_i/(4ε_i).
 """
 
 from __future__ import annotations
@@ -21,7 +23,8 @@ from dataclasses import asdict, dataclass
 import casadi as ca
 import numpy as np
 
-from .base import INERTIA_INDEX, DynamicsLaw, LawContext, check_positive, robust_bound
+from ..params import INERTIA_INDEX
+from .base import DynamicsLaw, LawContext, check_positive, robust_bound
 
 
 @dataclass(frozen=True)
@@ -50,6 +53,11 @@ class ISMCGains:
         return cls(k=g.k, lam=lam, eps=g.eps, D_max=g.D_max, dc_max=g.dc_max)
 
 
+# Named layout of the controller state: ∫e, the latched e(0), and a flag set after sample 0.
+INTEGRAL, E0, STARTED = slice(0, 3), slice(3, 6), 6
+STATE_SIZE = 7
+
+
 class ISMC(DynamicsLaw):
     """Integral sliding-mode dynamics law. State: [∫e (3), e(0) (3), started (1)]."""
 
@@ -59,15 +67,14 @@ class ISMC(DynamicsLaw):
         self.gains = gains or ISMCGains()
 
     def state_size(self) -> int:
-        return 7
+        return STATE_SIZE
 
     def initial_state(self, belief) -> np.ndarray:
-        return np.zeros(7)
+        return np.zeros(STATE_SIZE)
 
     def _surface(self, ctx: LawContext, c):
-        started = c[6]
-        e0 = ca.if_else(started > 0.5, c[3:6], ctx.e)   # e(0) latched at the first sample
-        return ctx.e + self.gains.lam * c[0:3] - e0, e0
+        e0 = ca.if_else(c[STARTED] > 0.5, c[E0], ctx.e)   # e(0) latched at the first sample
+        return ctx.e + self.gains.lam * c[INTEGRAL] - e0, e0
 
     def control(self, ctx: LawContext, c):
         g = self.gains
@@ -85,13 +92,13 @@ class ISMC(DynamicsLaw):
 
     def update(self, ctx: LawContext, c, tau):
         _, e0 = self._surface(ctx, c)
-        return ca.vertcat(c[0:3] + ctx.dt * ctx.e, e0, 1)
+        return ca.vertcat(c[INTEGRAL] + ctx.dt * ctx.e, e0, 1)
 
     def log(self, c):
-        return c[0:3]
+        return c[INTEGRAL]
 
     def unpack(self, log: np.ndarray) -> dict:
-        return {"integral_e": log[:, 0:3]}
+        return {"integral_e": log[:, 0:3]}     # the log holds ∫e only
 
     def to_dict(self) -> dict:
         return {"name": self.name, "gains": asdict(self.gains)}

@@ -1,0 +1,79 @@
+"""The ``auvctl`` command: one module per subcommand; the only place that parses arguments.
+
+Exit codes: 0 success; 1 a simulation failed or an output could not be written; 2 bad input
+(one line on stderr: ``auvctl <command>: error: --flag: <value>: <why>``), 130 interrupted.
+Set ``AUVCTL_DEBUG=1`` for a traceback on an internal error.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import traceback
+
+from .._version import __version__
+from ..compiled import CompileError
+from ..errors import FieldError
+from ..simulator import SimulationError
+from . import bench, montecarlo, reproduce, simulate
+from .common import DEBUG_ENV, Parser, UsageError, error_message, field_message, one_line
+
+COMMANDS = (simulate, reproduce, montecarlo, bench)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = Parser(prog="auvctl", description="Trajectory tracking of underactuated AUVs "
+                    "(Guo et al., J. Mar. Sci. Eng. 2025, 13, 1151).")
+    parser.add_argument("--version", action="version", version=f"auvctl {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for module in COMMANDS:
+        module.register(sub)
+    return parser
+
+
+def main(argv=None) -> int:
+    """Run the ``auvctl`` command; returns the exit code."""
+    err = sys.stderr
+    command = "?"
+    try:
+        parser = build_parser()
+        try:
+            args = parser.parse_args(argv)
+        except SystemExit as exc:     # --help, --version
+            return exc.code if isinstance(exc.code, int) else 0
+        command = args.command or "?"
+        if getattr(args, "func", None) is None:
+            names = ", ".join(m.NAME for m in COMMANDS)
+            raise UsageError(f"auvctl: error: missing command; choose from {names} "
+                             "(see 'auvctl --help')")
+        code = args.func(args)
+        return int(code) if code is not None else 0
+    except UsageError as exc:
+        print(one_line(exc), file=err)
+        return 2
+    except FieldError as exc:
+        print(field_message(command, exc), file=err)
+        return 2
+    except ValueError as exc:          # any other ValueError of the library: still bad input
+        print(error_message(command, str(exc)), file=err)
+        return 2
+    except SimulationError as exc:
+        print(f"auvctl {command}: simulation failed: {one_line(exc)}", file=err)
+        return 1
+    except CompileError as exc:
+        print(f"auvctl {command}: error: --sim-path: compiled: {one_line(exc)}", file=err)
+        return 1
+    except KeyboardInterrupt:
+        print(f"auvctl {command}: interrupted", file=err)
+        return 130
+    except Exception as exc:           # a bug: say so in one line, traceback on request
+        if os.environ.get(DEBUG_ENV):
+            traceback.print_exc(file=err)
+        print(f"auvctl {command}: internal error: {type(exc).__name__}: {one_line(exc)} "
+              f"(set {DEBUG_ENV}=1 for a traceback)", file=err)
+        return 1
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,134 @@
+"""``auvctl simulate``: run one or more controllers on one case and report the paper's metrics.
+
+Defaults are :class:`auvctl.spec.RunSpec`'s: helical trajectory, Disturbance 1, ISMC, 1000 s
+at dt = 0.01 s, the paper's parameter deviation. ``--config DIR/config.json`` re-runs a saved
+run exactly; it can be combined only with ``--out``, ``--json`` and ``--sim-path`` (which
+change where results go and how fast they come, not what they are).
+
+Exit codes: 0 success; 1 the simulation failed (non-finite state, or a bound violated under
+``--strict``) or an output could not be written; 2 bad input. Everything is validated before
+the first step is simulated, and outputs are written only after every run succeeded.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from .. import results as files
+from ..errors import FieldError
+from ..report import format_report
+from ..simulator import simulate
+from .common import (
+    CONFIG_COMPATIBLE,
+    FLAGS,
+    Progress,
+    add_output_arguments,
+    add_run_arguments,
+    check_out_dir,
+    given_fields,
+    one_line,
+    spec_from_args,
+    use_agg,
+)
+
+NAME = "simulate"
+
+
+def register(sub) -> None:
+    p = sub.add_parser(
+        NAME, help="run controllers on one case and report the paper's metrics",
+        description="Run one or more controllers on one case; print MAE/MSE laid out like the "
+                    "paper's Tables 1-4 (t >= 100 s; positions in m, angles in deg), bound "
+                    "violations and input saturation. Exit 0 ok, 1 simulation failed, 2 bad "
+                    "input.")
+    add_run_arguments(p)
+    add_output_arguments(p, "write figures (PNG), time series (NPZ), metrics.json and config.json")
+    p.add_argument("--config", metavar="FILE",
+                   help="re-run a saved config.json exactly (only --out, --json and --sim-path "
+                        "may be added)")
+    p.set_defaults(func=run)
+
+
+def _spec(args):
+    if args.config is None:
+        return spec_from_args(args), None
+    given = [FLAGS[f] for f in given_fields(args) if f not in CONFIG_COMPATIBLE]
+    if given:
+        raise FieldError("config", args.config, f"cannot be combined with {', '.join(given)} "
+                         "(the config fixes the run; only --out, --json and --sim-path may be "
+                         "added)")
+    try:
+        cfg = files.load_config(args.config)
+    except ValueError as exc:
+        raise FieldError("config", args.config, one_line(exc)) from None
+    spec = cfg["spec"]
+    if hasattr(args, "sim_path"):
+        spec = spec.replace(sim_path=args.sim_path)
+    return spec, cfg
+
+
+def _compare_record(cfg: dict, run) -> list:
+    """Warnings where a re-run from ``cfg`` may differ from the recorded run."""
+    warnings = []
+    old = cfg.get("scenario")
+    if isinstance(old, dict):
+        new = files.jsonable(run.scenario.to_dict())
+        diff = sorted(k for k in set(old) | set(new) if old.get(k) != new.get(k))
+        if diff:
+            warnings.append(f"the rebuilt scenario differs from the recorded one in {diff} "
+                            "(library defaults changed since the run was saved?)")
+    for kind, rec in run.files.items():
+        old_rec = (cfg.get("files") or {}).get(kind) or {}
+        if old_rec.get("sha256") and old_rec["sha256"] != rec["sha256"]:
+            warnings.append(f"{kind} file {rec['path']!r} changed since the run was saved")
+    old_v = cfg.get("versions") or {}
+    now_v = files.versions()
+    changed = [f"{k} {old_v[k]} -> {now_v[k]}" for k in now_v
+               if k in old_v and old_v[k] != now_v[k]]
+    if changed:
+        warnings.append("versions differ from the recorded run: " + ", ".join(changed))
+    return warnings
+
+
+def run(args: argparse.Namespace) -> int:
+    err = sys.stderr
+    spec, cfg = _spec(args)
+    built = spec.build()
+    out_dir = check_out_dir(args.out) if args.out is not None else None
+    notes = list(built.notes) + (_compare_record(cfg, built) if cfg is not None else [])
+    for w in notes:
+        print(f"auvctl {NAME}: note: {w}", file=err)
+
+    sc, results = built.scenario, []
+    bar = Progress(NAME, sc.n_steps * len(built.laws), quiet=args.quiet)
+    try:
+        for k, law in enumerate(built.laws):
+            bar.set_label(f"{law.name} on {sc.name}")
+            results.append(simulate(sc, law, strict=built.spec.strict, path=built.spec.sim_path,
+                                    progress=lambda d, n, k=k: bar(k * n + d)))
+    finally:
+        wall = bar.close()
+    if not args.quiet:
+        print(f"auvctl {NAME}: {len(results)} run(s) in {wall:.1f} s", file=err)
+
+    summary = files.summary(results, built.spec)
+    written = []
+    if out_dir is not None:
+        use_agg()
+        config = files.make_config(built.spec, results, built.files, command=NAME)
+        try:
+            written = files.save_run(out_dir, results, config)
+        except OSError as exc:
+            print(f"auvctl {NAME}: error: --out: {out_dir}: cannot write: {exc}", file=err)
+            return 1
+        print(f"auvctl {NAME}: wrote {len(written)} files to {out_dir}", file=err)
+    if args.json:
+        doc = {"runs": summary["runs"], "case": summary["case"], "spec": built.spec.to_dict(),
+               "out": str(out_dir) if out_dir is not None else None,
+               "files": [p.name for p in written], "notes": notes}
+        sys.stdout.write(files.to_json(doc) + "\n")
+    else:
+        print(format_report(summary, sc))
+    sys.stdout.flush()
+    return 0

@@ -1,0 +1,482 @@
+"""The one run specification: every default, each field validated once, → Scenario, ↔ config.
+
+:class:`RunSpec` is what ``auvctl simulate`` (and every other command that runs simulations)
+is given, what ``config.json`` stores, and what ``--config`` reads back. Each field is
+validated exactly once, in :meth:`RunSpec.__post_init__`, and a bad value raises
+:class:`auvctl.errors.FieldError` naming the field; the CLI maps field → flag in one table
+(:data:`auvctl.cli.common.FLAGS`). :meth:`RunSpec.build` loads the user files it refers to and
+builds the :class:`~auvctl.Scenario` and the dynamics laws; the physical checks (dt small enough
+for the sampled-data laws, a trackable trajectory) stay with ``Scenario``.
+
+Adding an option: add the field here (with its ``_FIELD_DOC`` line, a text parser in
+``_PARSERS`` if it is not a plain string, and its use in :meth:`RunSpec.build`), and its flag in
+the CLI's flag table. The API, the CLI, saved configs and Monte Carlo then all have it.
+
+User functions (trajectory, disturbance) are referenced as ``FILE.py:FUNC`` and recorded with
+the file's SHA-256, so a re-run can tell when the file changed. A custom vehicle and custom
+gains are stored inline (``vehicle``: the AUVParams fields; ``gains``: per law), so a saved
+config re-runs them exactly.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import importlib.util
+import itertools
+import json
+import math
+import secrets
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from . import controllers as ctrl_mod
+from . import disturbance as dist_mod
+from . import reference
+from .controllers import DIARC, ISMC, DIARCGains, ISMCGains
+from .errors import FieldError
+from .guidance import KinematicsGains
+from .params import FIELDS, AUVParams
+from .scenarios import Scenario
+from .simulator import PATHS
+
+PAPER_TRAJECTORIES = ("combined", "helical")
+DISTURBANCES = ("none", "1", "2")
+DEVIATIONS = ("paper", "none", "random")
+# Names that are taken but not built yet: refused with what they will be.
+RESERVED_CONTROLLERS = {
+    "larc": "is reserved for LARC (serial ILC learning on DIARC), which is not built yet",
+}
+MAX_STEPS = 10_000_000        # 1e5 s at 0.01 s: beyond this the logs alone exceed several GB
+MAX_DURATION = 100_000.0      # s
+GAIN_CLASSES = {"kinematics": KinematicsGains, "diarc": DIARCGains, "ismc": ISMCGains}
+USER_MODULE_PREFIX = "_auvctl_user_"   # sys.modules names of loaded user files
+_USER_MODULES = itertools.count()
+
+# One line of help per field: the CLI shows it, the docs list it.
+FIELD_DOC = {
+    "trajectory": "reference: combined (Eq. 33), helical (Eq. 36) or FILE.py:FUNC with "
+                  "FUNC(t) -> (x_d, y_d, z_d) in CasADi operations (m, z down)",
+    "disturbance": "none, the paper's 1 (Eq. 34) or 2 (Eq. 35), or FILE.py:FUNC with "
+                   "FUNC(t, nu, params) -> (Du, Dv, Dw, Dq, Dr)",
+    "controller": "comma-separated dynamics laws: " + ", ".join(sorted(ctrl_mod.REGISTRY)),
+    "duration": "length of the run, s",
+    "dt": "sample time, s (at most 0.1)",
+    "deviation": "controller's parameter belief: paper (true x (1 - delta)), none (exact), "
+                 "random (uniform; needs or draws a seed)",
+    "seed": "seed of the random deviation (drawn and reported when omitted)",
+    "initial": "initial position x,y,z in m (default: the paper's, or the first reference "
+               "point of a user trajectory)",
+    "strict": "stop with an error when a pitch or velocity bound is violated",
+    "vehicle": "true vehicle: a JSON file of AUVParams fields (missing fields: the nominal "
+               "vehicle's)",
+    "gains": "a JSON file {\"kinematics\": {...}, \"diarc\": {...}, \"ismc\": {...}}; ISMC "
+             "follows the stated rule from DIARC's gains unless given",
+    "sim_path": "evaluation path: auto (compiled C when a compiler works, else CasADi's VM), "
+                "compiled, vm; results are the same, only speed differs",
+}
+
+
+def _finite(name: str, value, *, positive: bool = True) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise FieldError(name, value, "must be a number", "RunSpec")
+    if not math.isfinite(value) or (positive and value <= 0):
+        raise FieldError(name, value, "must be a finite number" + (" > 0" if positive else ""),
+                         "RunSpec")
+    return float(value)
+
+
+def _text_number(name: str, text: str) -> float:
+    try:
+        return float(text)
+    except ValueError:
+        raise FieldError(name, text, "must be a number", "RunSpec") from None
+
+
+def _text_seed(text: str) -> int:
+    try:
+        return int(text, 10)
+    except ValueError:
+        raise FieldError("seed", text, "must be an integer >= 0", "RunSpec") from None
+
+
+def _text_triple(name: str, text: str) -> tuple:
+    parts = text.split(",")
+    try:
+        vals = tuple(float(p) for p in parts)
+    except ValueError:
+        vals = ()
+    if len(vals) != 3:
+        raise FieldError(name, text, "must be three numbers x,y,z (write --initial=-1,2,3 for "
+                                     "a negative first value)", "RunSpec")
+    return vals
+
+
+def _text_json_file(name: str, text: str) -> dict:
+    path = Path(text).expanduser()
+    try:
+        data = json.loads(path.read_text("utf-8"))
+    except FileNotFoundError:
+        raise FieldError(name, text, "no such file (expected a JSON file)", "RunSpec") from None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise FieldError(name, text, f"not a readable JSON file ({' '.join(str(exc).split())})",
+                         "RunSpec") from None
+    return data
+
+
+# Parsers from command-line text to field values (strings pass through).
+_PARSERS = {
+    "controller": lambda t: tuple(c.strip().lower() for c in t.split(",")),
+    "duration": lambda t: _text_number("duration", t),
+    "dt": lambda t: _text_number("dt", t),
+    "seed": _text_seed,
+    "initial": lambda t: _text_triple("initial", t),
+    "strict": lambda t: t if isinstance(t, bool) else t.lower() in ("1", "true", "yes"),
+    "vehicle": lambda t: _text_json_file("vehicle", t),
+    "gains": lambda t: _text_json_file("gains", t),
+}
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One run (or one family of runs): what to simulate, and how.
+
+    Every field has a default: ``RunSpec()`` is the paper's helical dive under Disturbance 1
+    with ISMC, 1000 s at dt = 0.01 s and the paper's parameter deviation. See
+    :data:`FIELD_DOC` for each field's meaning.
+
+    Raises
+    ------
+    auvctl.errors.FieldError
+        A field has a bad value; ``.field`` names it.
+    """
+
+    trajectory: str = "helical"
+    disturbance: str = "1"
+    controller: tuple = ("ismc",)
+    duration: float = 1000.0
+    dt: float = 0.01
+    deviation: str = "paper"
+    seed: int | None = None
+    initial: tuple | None = None
+    strict: bool = False
+    vehicle: dict | None = None
+    gains: dict | None = None
+    sim_path: str = "auto"
+
+    def __post_init__(self) -> None:
+        set_ = lambda name, value: object.__setattr__(self, name, value)  # noqa: E731
+        for name in ("trajectory", "disturbance", "deviation", "sim_path"):
+            v = getattr(self, name)
+            if name == "disturbance" and v is None:
+                v = "none"
+            if name == "disturbance" and isinstance(v, int) and not isinstance(v, bool):
+                v = str(v)
+            if not isinstance(v, str) or not v.strip():
+                raise FieldError(name, v, "must be a non-empty string", "RunSpec")
+            set_(name, v.strip())
+        if self.deviation not in DEVIATIONS:
+            raise FieldError("deviation", self.deviation, f"allowed: {', '.join(DEVIATIONS)}",
+                             "RunSpec")
+        if self.sim_path not in PATHS:
+            raise FieldError("sim_path", self.sim_path, f"allowed: {', '.join(PATHS)}",
+                             "RunSpec")
+        set_("controller", self._check_controllers(self.controller))
+        set_("duration", _finite("duration", self.duration))
+        set_("dt", _finite("dt", self.dt))
+        if self.duration > MAX_DURATION:
+            raise FieldError("duration", self.duration, f"too long; allowed: up to "
+                             f"{MAX_DURATION:g} s", "RunSpec")
+        if round(self.duration / self.dt) > MAX_STEPS:
+            raise FieldError("duration", self.duration, f"is {round(self.duration / self.dt)} "
+                             f"steps at dt = {self.dt:g} s; allowed: at most {MAX_STEPS} steps "
+                             "(use a larger dt or a shorter duration)", "RunSpec")
+        seed = self.seed
+        if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int)
+                                 or not 0 <= seed < 2 ** 63):
+            raise FieldError("seed", seed, "must be an integer in [0, 2**63) or omitted",
+                             "RunSpec")
+        if self.initial is not None:
+            ini = self.initial
+            if (not isinstance(ini, (list, tuple)) or len(ini) != 3
+                    or not all(isinstance(v, (int, float)) and not isinstance(v, bool)
+                               and math.isfinite(v) for v in ini)):
+                raise FieldError("initial", ini, "must be 3 finite numbers x, y, z (m)",
+                                 "RunSpec")
+            set_("initial", tuple(float(v) for v in ini))
+        if not isinstance(self.strict, bool):
+            raise FieldError("strict", self.strict, "must be true or false", "RunSpec")
+        set_("vehicle", self._check_vehicle(self.vehicle))
+        set_("gains", self._check_gains(self.gains))
+
+    # -- field checks ------------------------------------------------------------------
+
+    @staticmethod
+    def _check_controllers(value) -> tuple:
+        if isinstance(value, str):
+            value = tuple(value.split(","))
+        if (not isinstance(value, (list, tuple)) or not value
+                or not all(isinstance(c, str) and c.strip() for c in value)):
+            raise FieldError("controller", value, "must be one or more names, comma-separated "
+                             f"(e.g. ismc,diarc); allowed: {', '.join(sorted(ctrl_mod.REGISTRY))}",
+                             "RunSpec")
+        names = tuple(c.strip().lower() for c in value)
+        for n in names:
+            if n in RESERVED_CONTROLLERS:
+                raise FieldError("controller", n, f"{RESERVED_CONTROLLERS[n]}; allowed now: "
+                                 f"{', '.join(sorted(ctrl_mod.REGISTRY))}", "RunSpec")
+            if n not in ctrl_mod.REGISTRY:
+                raise FieldError("controller", n, "unknown controller; allowed: "
+                                 f"{', '.join(sorted(ctrl_mod.REGISTRY))} (comma-separated)",
+                                 "RunSpec")
+        dup = sorted({n for n in names if names.count(n) > 1})
+        if dup:
+            raise FieldError("controller", ",".join(names), f"{', '.join(dup)} given more "
+                             "than once", "RunSpec")
+        return names
+
+    @staticmethod
+    def _check_vehicle(value) -> dict | None:
+        if value is None:
+            return None
+        if not isinstance(value, dict):
+            raise FieldError("vehicle", value, "must be a JSON object of AUVParams fields",
+                             "RunSpec")
+        unknown = sorted(set(value) - set(FIELDS))
+        if unknown:
+            raise FieldError("vehicle", unknown, f"unknown field(s); allowed: {', '.join(FIELDS)}",
+                             "RunSpec")
+        full = {**AUVParams.nominal().to_dict(), **value}
+        try:
+            AUVParams(**full)
+        except ValueError as exc:
+            raise FieldError("vehicle", value, " ".join(str(exc).split()), "RunSpec") from None
+        return {k: float(v) for k, v in full.items()}
+
+    @staticmethod
+    def _check_gains(value) -> dict | None:
+        if value is None:
+            return None
+        if not isinstance(value, dict):
+            raise FieldError("gains", value, "must be a JSON object with keys among "
+                             f"{', '.join(GAIN_CLASSES)}", "RunSpec")
+        unknown = sorted(set(value) - set(GAIN_CLASSES))
+        if unknown:
+            raise FieldError("gains", unknown, f"unknown key(s); allowed: "
+                             f"{', '.join(GAIN_CLASSES)}", "RunSpec")
+        out = {}
+        for key, cls in GAIN_CLASSES.items():
+            if key not in value:
+                continue
+            g = value[key]
+            names = {f.name for f in dataclasses.fields(cls)}
+            if not isinstance(g, dict) or set(g) - names:
+                raise FieldError("gains", {key: g}, f"{key} must be an object with keys among "
+                                 f"{', '.join(sorted(names))}", "RunSpec")
+            try:
+                cls(**g)
+            except (TypeError, ValueError) as exc:
+                raise FieldError("gains", {key: g}, " ".join(str(exc).split()),
+                                 "RunSpec") from None
+            out[key] = dict(g)
+        return out
+
+    # -- conversions -------------------------------------------------------------------
+
+    @classmethod
+    def fields(cls) -> tuple:
+        """The field names, in order."""
+        return tuple(f.name for f in dataclasses.fields(cls))
+
+    @classmethod
+    def parse(cls, name: str, text):
+        """A field's value from command-line text (the CLI's only conversion)."""
+        if name not in cls.fields():
+            raise KeyError(name)
+        parser = _PARSERS.get(name)
+        return parser(text) if parser is not None and isinstance(text, str) else text
+
+    def to_dict(self) -> dict:
+        """JSON-ready dict of every field (tuples as lists)."""
+        out = {}
+        for f in dataclasses.fields(self):
+            v = getattr(self, f.name)
+            out[f.name] = list(v) if isinstance(v, tuple) else v
+        return out
+
+    @classmethod
+    def from_dict(cls, data: dict) -> RunSpec:
+        """The inverse of :meth:`to_dict`; missing keys take their defaults, unknown keys are
+        refused (a config from a newer auvctl must not be half understood)."""
+        if not isinstance(data, dict):
+            raise FieldError("spec", type(data).__name__, "must be a JSON object", "config")
+        unknown = sorted(set(data) - set(cls.fields()))
+        if unknown:
+            raise FieldError("spec", unknown, f"unknown key(s); allowed: "
+                             f"{', '.join(cls.fields())}", "config")
+        kw = dict(data)
+        for key in ("controller", "initial"):
+            if isinstance(kw.get(key), list):
+                kw[key] = tuple(kw[key])
+        return cls(**kw)
+
+    def replace(self, **changes) -> RunSpec:
+        return dataclasses.replace(self, **changes)
+
+    # -- building ----------------------------------------------------------------------
+
+    def build(self) -> Run:
+        """Load the referenced files and build the Scenario and the laws (nothing runs).
+
+        Raises
+        ------
+        auvctl.errors.FieldError
+            A file cannot be loaded, a user function fails or returns the wrong shape, or a
+            physical check of the Scenario fails; ``.field`` names the spec field.
+        """
+        spec, notes, files = self, [], {}
+        if spec.deviation != "random" and spec.seed is not None:
+            notes.append(f"seed {spec.seed} has no effect with deviation {spec.deviation} "
+                         "(only random deviations are drawn)")
+        if spec.deviation == "random" and spec.seed is None:
+            spec = spec.replace(seed=secrets.randbelow(2 ** 31))
+            notes.append(f"deviation random: drew seed {spec.seed} (pass it to repeat this run)")
+
+        if spec.disturbance in DISTURBANCES:
+            dist = dist_mod.resolve(None if spec.disturbance == "none" else int(spec.disturbance))
+        else:
+            func, files["disturbance"] = load_user_function("disturbance", spec.disturbance)
+            rec = files["disturbance"]
+            dist = dist_mod.user(func, name=f"{Path(rec['path']).stem}.{rec['function']}")
+            spec = spec.replace(disturbance=f"{rec['path']}:{rec['function']}")
+
+        kw = {"dt": spec.dt}
+        gains = spec.gains or {}
+        if "kinematics" in gains:
+            kw["kinematics"] = KinematicsGains(**gains["kinematics"])
+        true = AUVParams(**spec.vehicle) if spec.vehicle else AUVParams.nominal()
+        with _as_field("trajectory", spec.trajectory):
+            if spec.trajectory in PAPER_TRAJECTORIES:
+                if spec.initial is not None:
+                    kw["x0"] = (*spec.initial, 0.0, 0.0, 0.01, 0.0, 0.0, 0.0, 0.0)
+                make = Scenario.paper
+                args = (spec.trajectory, dist, spec.deviation, spec.seed)
+                kw.update(duration=spec.duration, true_params=true)
+            else:
+                func, files["trajectory"] = load_user_function("trajectory", spec.trajectory)
+                rec = files["trajectory"]
+                spec = spec.replace(trajectory=f"{rec['path']}:{rec['function']}")
+                traj = reference.Trajectory(func, spec.duration,
+                                            name=f"{Path(rec['path']).stem}.{rec['function']}")
+                make = Scenario.for_trajectory
+                args = (traj, dist, spec.deviation, spec.seed)
+                kw.update(initial=spec.initial, true_params=true)
+        try:
+            scenario = make(*args, **kw)
+        except FieldError as exc:
+            name = {"x0": "initial"}.get(exc.field, exc.field)
+            raise FieldError(name if name in self.fields() else "trajectory", exc.value,
+                             exc.why, "RunSpec") from None
+        except ValueError as exc:
+            raise FieldError("trajectory", spec.trajectory, " ".join(str(exc).split()),
+                             "RunSpec") from None
+        _check_disturbance_output(scenario, spec.disturbance)
+        laws = [self._law(name, gains) for name in spec.controller]
+        return Run(spec=spec, scenario=scenario, laws=laws, files=files, notes=notes)
+
+    @staticmethod
+    def _law(name: str, gains: dict):
+        diarc = DIARCGains(**gains["diarc"]) if "diarc" in gains else DIARCGains()
+        if name == "diarc":
+            return DIARC(diarc)
+        if name == "ismc":    # the stated rule from DIARC's gains unless ISMC's are given
+            return ISMC(ISMCGains(**gains["ismc"]) if "ismc" in gains
+                        else ISMCGains.from_diarc(diarc))
+        return ctrl_mod.make(name)
+
+
+@dataclass
+class Run:
+    """A built run: the resolved spec (drawn seed, absolute file paths), the Scenario, one
+    dynamics law per controller name, the user files' records and notes for the user."""
+
+    spec: RunSpec
+    scenario: Scenario
+    laws: list
+    files: dict = field(default_factory=dict)
+    notes: list = field(default_factory=list)
+
+
+class _as_field:
+    """Turn any exception from user code into a FieldError on field ``name``."""
+
+    def __init__(self, name: str, value) -> None:
+        self.name, self.value = name, value
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, kind, exc, tb):
+        if exc is None or isinstance(exc, (FieldError, KeyboardInterrupt)):
+            return False
+        raise FieldError(self.name, self.value, f"{type(exc).__name__}: "
+                         f"{' '.join(str(exc).split())}", "RunSpec") from None
+
+
+def _check_disturbance_output(scenario: Scenario, value: str) -> None:
+    try:
+        d0 = scenario.disturbance.evaluate(0.0, scenario.x0[5:10], scenario.true_params)
+    except Exception as exc:      # user code: any failure is bad input
+        raise FieldError("disturbance", value, f"{type(exc).__name__}: "
+                         f"{' '.join(str(exc).split())}", "RunSpec") from None
+    if d0.shape != (5,) or not all(math.isfinite(v) for v in d0):
+        raise FieldError("disturbance", value, f"gives {[float(v) for v in d0]} at t = 0 s; "
+                         "allowed: five finite values (Du, Dv, Dw, Dq, Dr)", "RunSpec")
+
+
+def load_user_function(kind: str, value: str):
+    """``FILE.py:FUNC`` → (callable, record {path, function, sha256}).
+
+    The module is kept in ``sys.modules`` under :data:`USER_MODULE_PREFIX` for the life of
+    the process: compiled loops are cached by the function object, and Monte Carlo sends such
+    functions to worker processes by value.
+    """
+    allowed = PAPER_TRAJECTORIES if kind == "trajectory" else DISTURBANCES
+    file_part, sep, func_name = value.rpartition(":")
+    if not sep or not file_part:
+        why = ("a file needs ':FUNC', e.g. " + f"{value}:my_{kind}" if value.endswith(".py")
+               else f"unknown name; allowed: {', '.join(allowed)} or FILE.py:FUNC")
+        raise FieldError(kind, value, why, "RunSpec")
+    if not func_name.isidentifier():
+        raise FieldError(kind, value, f"{func_name!r} is not a Python function name "
+                         "(expected FILE.py:FUNC)", "RunSpec")
+    path = Path(file_part).expanduser()
+    if not path.is_file():
+        raise FieldError(kind, value, f"file {file_part!r} does not exist (expected "
+                         "FILE.py:FUNC)", "RunSpec")
+    path = path.resolve()
+    try:
+        source = path.read_bytes()
+    except OSError as exc:
+        raise FieldError(kind, value, f"cannot be read: {exc.strerror}", "RunSpec") from None
+    mod_name = f"{USER_MODULE_PREFIX}{kind}_{next(_USER_MODULES)}"
+    try:
+        spec = importlib.util.spec_from_file_location(mod_name, path)
+        if spec is None or spec.loader is None:
+            raise ImportError("not a loadable Python file")
+        module = importlib.util.module_from_spec(spec)
+        sys.modules[mod_name] = module
+        spec.loader.exec_module(module)
+    except (Exception, SystemExit) as exc:
+        raise FieldError(kind, value, f"loading it raised {type(exc).__name__}: "
+                         f"{' '.join(str(exc).split())}", "RunSpec") from None
+    func = getattr(module, func_name, None)
+    if func is None:
+        raise FieldError(kind, value, f"{file_part!r} defines no function {func_name!r}",
+                         "RunSpec")
+    if not callable(func):
+        raise FieldError(kind, value, f"{func_name!r} is not callable (got "
+                         f"{type(func).__name__})", "RunSpec")
+    return func, {"path": str(path), "function": func_name,
+                  "sha256": hashlib.sha256(source).hexdigest()}
