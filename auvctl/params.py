@@ -195,7 +195,7 @@ class Belief:
         The controller's belief (nominal model used by every dynamics law).
     lo, hi : AUVParams-like vectors, shape (16,)
         Primitive bounds: belief/(1 + δ_max) … belief/(1 − δ_max); the restoring coefficient
-        gets ±``restoring_margin`` since the controller cannot know it exactly either.
+        gets plus or minus ``restoring_margin`` since the controller cannot know it exactly either.
     """
 
     params: AUVParams

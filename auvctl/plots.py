@@ -23,7 +23,9 @@ from typing import Sequence
 
 import numpy as np
 
-from .metrics import T_START, errors_in_units
+from .frequency import AXES as PATH_AXES
+from .frequency import OMEGA_DIST
+from .metrics import AXES, T_START, errors_in_units
 from .params import FIELD_TEX, FIELD_UNITS, LUMPED, AUVParams, Belief, lumped
 
 MAX_POINTS = 10_000
@@ -167,8 +169,9 @@ def trajectory_3d(results, trajectory, ax=None, fig=None, max_points: int = MAX_
 
     Returns
     -------
-    Figure with one 3-D Axes: one line for the reference, one per result. The z axis
-    (positive down, NED) is inverted so that depth increases downwards.
+    fig : matplotlib.figure.Figure
+        One 3-D Axes: one line for the reference, one per result. The z axis (positive
+        down, NED) is inverted so that depth increases downwards.
     """
     results = _as_list(results)
     trajectory = getattr(trajectory, "trajectory", trajectory)
@@ -465,5 +468,212 @@ def montecarlo_box(result, ax=None, metric: str = "total_mae"):
     ax.set_title(f"{result.scenario.name}: {result.runs} samples, seed {result.seed}"
                  "\nwhiskers 5–95 %")
     ax.grid(True, axis="y", alpha=0.3)
+    fig.tight_layout()
+    return fig
+
+
+# --------------------------------------------------------------------------- serial learning
+
+AXIS_LABELS = {"x": r"$x_e$ (m)", "y": r"$y_e$ (m)", "z": r"$z_e$ (m)",
+               "theta": r"$\theta_e$ (°)", "psi": r"$\psi_e$ (°)"}
+SIGNAL_LABELS = (r"$s_{ILC}$ (m)", r"$h_{ILC}$ (m)", r"$e_{ILC}$ (m)")
+
+
+def _learning_title(result) -> str:
+    name = getattr(result.scenario, "name", "scenario")
+    base = result.base.upper()
+    return f"serial learning on {base}, {name}"
+
+
+def learning_curve(ilc_result, ax=None, fig=None):
+    """Total MAE and each axis's MAE (t ≥ 100 s) against iteration, log y scale.
+
+    Parameters
+    ----------
+    ilc_result : ILCResult
+    ax : Axes, optional
+    fig : Figure, optional
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    fig, (a,) = _axes(ax, fig, 1, (6.0, 4.0))
+    rows = ilc_result.metrics_table()
+    it = [r["iteration"] for r in rows]
+    a.plot(it, [r["total_mae"] for r in rows], "k-o", lw=2, label="total")
+    for name in AXES:
+        a.plot(it, [r[f"mae_{name}"] for r in rows], "-o", ms=3, lw=1,
+               label=AXIS_LABELS[name])
+    a.set_yscale("log")
+    a.set_xlabel("iteration")
+    a.set_ylabel("MAE (m, °)")
+    a.set_xticks(it)
+    a.grid(True, which="both", alpha=0.3)
+    a.legend(fontsize="small", ncol=2)
+    a.set_title(_learning_title(ilc_result), fontsize="medium")
+    return fig
+
+
+def learned_signals(ilc_result, ax=None, fig=None, trials=None, max_points: int = MAX_POINTS):
+    """The learned shift s, h, e over time, one line per trial (its held input).
+
+    Parameters
+    ----------
+    ilc_result : ILCResult
+    ax : sequence of 3 Axes, optional
+    fig : Figure, optional
+    trials : sequence of int, optional
+        Indices into ``ilc_result.inputs`` to draw (default all; trial 0 without ``init`` is
+        zero). The learned signal for the next trial (``feedforward``) is drawn dashed.
+    max_points : int
+        Decimation for drawing (every k-th sample).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    fig, axes = _axes(ax, fig, 3, (7.0, 6.0), sharex=True)
+    t = ilc_result.trials[0].t
+    step = max(1, int(np.ceil(len(t) / max_points)))
+    idx = range(len(ilc_result.inputs)) if trials is None else trials
+    for i in idx:
+        u = ilc_result.inputs[i]
+        for k, a in enumerate(axes):
+            a.plot(t[::step], u[::step, k], lw=1, label=f"trial {ilc_result.trials[i].iteration}")
+    nxt = ilc_result.trials[-1].iteration + 1
+    for k, a in enumerate(axes):
+        a.plot(t[::step], ilc_result.feedforward[::step, k], "k--", lw=0.8,
+               label=f"next ({nxt})")
+        a.set_ylabel(SIGNAL_LABELS[k])
+        a.grid(True, alpha=0.3)
+    axes[0].legend(fontsize="x-small", ncol=4)
+    axes[0].set_title(_learning_title(ilc_result), fontsize="medium")
+    axes[-1].set_xlabel("t (s)")
+    return fig
+
+
+# --------------------------------------------------------------------------- ILC certificate
+
+AXIS_STYLE = {"along": "C0", "cross": "C1", "vertical": "C2", "coupled": "k"}
+
+
+def _grid_figure(fig, nrows, ncols, figsize):
+    import matplotlib.pyplot as plt
+    if fig is None:
+        fig, _ = plt.subplots(nrows, ncols, figsize=figsize, squeeze=False)
+    return fig
+
+
+def convergence_bound(cert, controller: str | None = None, fig=None):
+    """Bode-style plot: worst case over the uncertainty set of |Q|·|1 − L_i C_ii(jω)| per axis
+    and σ̄(Q(I − L C)) (black), one panel per trim (columns) and base law (rows); the line at
+    1 and the disturbance line ω0 = 0.3 rad/s marked."""
+    keys = list(cert.curves)
+    laws = [controller] if controller else sorted({k[0] for k in keys})
+    trims = list(dict.fromkeys(k[1] for k in keys))
+    fig = _grid_figure(fig, len(laws), len(trims), (4.2 * len(trims), 3.2 * len(laws)))
+    axes = np.array(fig.axes).reshape(len(laws), len(trims))
+    for r, law in enumerate(laws):
+        for c, trim in enumerate(trims):
+            ax = axes[r, c]
+            b = cert.curves[(law, trim)]
+            for a, name in enumerate((*PATH_AXES, "coupled")):
+                ax.semilogx(cert.omega, b[:, a], color=AXIS_STYLE[name],
+                            ls="--" if name == "coupled" else "-", lw=1.2, label=name)
+            ax.axhline(1.0, color="r", lw=1)
+            ax.axvline(OMEGA_DIST, color="0.5", ls=":", lw=1)
+            ax.set_ylim(0, max(1.15, float(b.max()) * 1.05))
+            ax.set_title(f"{law} · {trim}", fontsize=9)
+            ax.grid(True, which="both", alpha=0.3)
+            if r == len(laws) - 1:
+                ax.set_xlabel("ω (rad/s)")
+            if c == 0:
+                ax.set_ylabel("|Q|·|1 − L·C|")
+    axes[0, 0].legend(fontsize=7, loc="lower left")
+    fig.suptitle(f"Serial ILC bound: L = {cert.gains}, Butterworth {cert.order}, "
+                 f"{cert.cutoff_hz:g} Hz (filtfilt); sup = {cert.sup:.3f}", fontsize=10)
+    fig.tight_layout()
+    return fig
+
+
+def nyquist_disc(cert, controller: str | None = None, trim: str = "helix", fig=None,
+                 ax=None):
+    """Nyquist-style plot of L_i·C_ii(jω) for every belief of the set against the disc
+    |1 − z| < 1 (inside: |1 − L·C| < 1 without any Q); ω0 = 0.3 rad/s marked."""
+    import matplotlib.pyplot as plt
+
+    laws = [controller] if controller else sorted({k[0] for k in cert.lc})
+    if ax is None:
+        if fig is None:
+            fig, axs = plt.subplots(1, len(laws), figsize=(4.6 * len(laws), 4.4), squeeze=False)
+            axs = axs[0]
+        else:
+            axs = fig.axes
+    else:
+        axs, fig = [ax], ax.figure
+    i0 = int(np.argmin(np.abs(cert.omega - OMEGA_DIST)))
+    th = np.linspace(0, 2 * np.pi, 200)
+    for ax_, law in zip(axs, laws, strict=False):
+        lc = cert.lc[(law, trim)]                          # (n_draw, nω, 3)
+        ax_.fill(1 + np.cos(th), np.sin(th), color="0.9", zorder=0)
+        ax_.plot(1 + np.cos(th), np.sin(th), color="r", lw=1)
+        for a, name in enumerate(PATH_AXES):
+            for d in range(lc.shape[0]):
+                ax_.plot(lc[d, :, a].real, lc[d, :, a].imag, color=AXIS_STYLE[name], lw=0.7,
+                         alpha=0.6, label=name if d == 0 else None)
+            ax_.plot(lc[:, i0, a].real, lc[:, i0, a].imag, "o", ms=3, color=AXIS_STYLE[name])
+        ax_.plot([1], [0], "k+")
+        ax_.set_aspect("equal")
+        ax_.set_xlabel("Re L·C")
+        ax_.set_ylabel("Im L·C")
+        ax_.set_title(f"{law} · {trim}: L·C(jω) and |1 − z| < 1 (dots: 0.3 rad/s)", fontsize=8)
+        ax_.grid(True, alpha=0.3)
+        ax_.legend(fontsize=7, loc="upper right")
+    fig.tight_layout()
+    return fig
+
+
+def model_vs_data(lin, frd, fig=None):
+    """Diagonal of C(jω): the linearised model (lines) against the empirical FRD (dots)."""
+    fig = _grid_figure(fig, 2, 1, (6.4, 5.2))
+    ax_m, ax_p = fig.axes[:2]
+    w = np.asarray(frd.omega)
+    H = np.asarray(frd.frdata if hasattr(frd, "frdata") else frd.fresp)
+    wm = np.geomspace(w[0], w[-1], 200)
+    Cm = lin.response(wm)
+    for a, name in enumerate(PATH_AXES):
+        col = AXIS_STYLE[name]
+        ax_m.semilogx(wm, np.abs(Cm[:, a, a]), color=col, label=f"{name} model")
+        ax_m.semilogx(w, np.abs(H[a, a]), "o", ms=3, color=col, label=f"{name} data")
+        ax_p.semilogx(wm, np.degrees(np.angle(Cm[:, a, a])), color=col)
+        ax_p.semilogx(w, np.degrees(np.angle(H[a, a])), "o", ms=3, color=col)
+    ax_m.set_ylabel("|C_ii|")
+    ax_p.set_ylabel("phase (deg)")
+    ax_p.set_xlabel("ω (rad/s)")
+    ax_m.set_title(f"{lin.controller} · {lin.trim}: model vs data", fontsize=9)
+    ax_m.legend(fontsize=7, ncol=2)
+    for ax in (ax_m, ax_p):
+        ax.grid(True, which="both", alpha=0.3)
+    fig.tight_layout()
+    return fig
+
+
+def contraction(results: list, fig=None):
+    """Measured against predicted per-trial contraction at 0.3 rad/s, per law and axis."""
+    fig = _grid_figure(fig, 1, len(results), (4.4 * len(results), 3.4))
+    for ax, res in zip(fig.axes, results, strict=False):
+        meas, pred = np.asarray(res["measured"]), np.asarray(res["predicted"])
+        j = np.arange(1, meas.shape[0] + 1)
+        for a, name in enumerate(PATH_AXES):
+            ax.plot(j, pred[:, a], "-", color=AXIS_STYLE[name], label=f"{name} predicted")
+            ax.plot(j, meas[:, a], "o", color=AXIS_STYLE[name], label=f"{name} measured")
+        ax.set_xticks(j, [f"{k + 1}/{k}" for k in j])
+        ax.set_xlabel("trial ratio j+1 / j")
+        ax.set_ylabel("|ê(0.3 rad/s)| ratio")
+        ax.set_ylim(0, 1)
+        ax.set_title(f"{res['controller']}", fontsize=9)
+        ax.grid(True, alpha=0.3)
+    fig.axes[0].legend(fontsize=6, ncol=2)
     fig.tight_layout()
     return fig

@@ -52,6 +52,8 @@ class Trajectory:
     name : str
         Label used in results and figures.
 
+    Notes
+    -----
     Numeric accessors accept a scalar t (returning shape (3,) or a float) or an array of n
     times (returning (n, 3) or (n,)).
     """

@@ -36,13 +36,39 @@ def _value(m: dict, key: str, axis):
 
 
 def run_label(run: dict) -> str:
-    return run["controller"].upper() + (f" (it {run['iteration']})" if run["iteration"] else "")
+    """``ISMC``, ``DIARC``; ``LARC-k`` for trial k of learning (k learning trials done)."""
+    name = run["controller"].upper()
+    if name == "LARC" or run["iteration"]:
+        return f"{name}-{run['iteration']}"
+    return name
+
+
+def learning_table(runs: list) -> str:
+    """One row per learning trial: totals and per-axis MAE, with the paper's where given."""
+    header = ["Trial", "Total MAE", "Total MSE", "x_e", "y_e", "z_e", "θ_e", "ψ_e", "paper MAE"]
+    rows = []
+    for r in runs:
+        m, p = r["metrics"], r["paper"]
+        if m is None:
+            rows.append([run_label(r)] + ["—"] * 8)
+            continue
+        rows.append([run_label(r), _fmt(m["total_mae"]), _fmt(m["total_mse"])]
+                    + [_fmt(m["mae"][a]) for a in ("x", "y", "z", "theta", "psi")]
+                    + [_fmt(p and p["total_mae"])])
+    return table(header, rows)
+
+
+def _main_runs(runs: list) -> list:
+    """Runs shown in the paper-style table: every plain law, and of learning only LARC-1 and
+    LARC-2 (the paper's columns); the learning table lists every trial."""
+    return [r for r in runs if r["controller"] != "larc" or r["iteration"] in (1, 2)]
 
 
 def format_report(summary: dict, scenario) -> str:
     """The human-readable report of :func:`auvctl.results.summary`: metrics table (with the
     paper's values for a paper case), bound violations, input saturation."""
-    runs, case = summary["runs"], summary["case"]
+    all_runs, case = summary["runs"], summary["case"]
+    runs = _main_runs(all_runs)
     out = [f"Case: {scenario.name} — {case_title(scenario)} — {case['duration']:g} s at dt = "
            f"{case['dt']:g} s ({case['n_steps']} steps)"]
     names = [run_label(r) for r in runs]
@@ -84,6 +110,10 @@ def format_report(summary: dict, scenario) -> str:
     rows = [[desc] + [f"{100 * r['saturation'][j]:.1f} %" for r in runs]
             for j, desc in enumerate(sat)]
     out += ["", "Inputs on their limits (fraction of samples):", table(["Input"] + names, rows)]
+    learning = [r for r in all_runs if r["controller"] == "larc"]
+    if learning:
+        out += ["", "Learning trials (MAE over t ≥ 100 s; trial 0 is the base law alone; "
+                "m and deg):", learning_table(learning)]
     return "\n".join(out)
 
 

@@ -12,7 +12,7 @@ Run folder layout (:func:`save_run`)::
     control_inputs_<controller>.png, parameter_estimates_<controller>.png (DIARC/LARC)
     timeseries_<controller>.npz   t, state, tau, errors, nu_d, internal_<name>, names
                                   (uncompressed, full resolution)
-    metrics.json                  {"case": ..., "runs": [...]} (as ``auvctl simulate --json``)
+    metrics.json                  {"case": ..., "runs": [...]} (as auvctl simulate --json)
     config.json                   the run specification (:class:`auvctl.spec.RunSpec`; re-run
                                   with ``auvctl simulate --config``), the scenario, controller
                                   gains, user files' hashes, versions, simulation path
@@ -250,7 +250,7 @@ def timeseries_arrays(result) -> dict:
 
 
 def save_run(out_dir, results: Sequence, config: dict, figures: bool = True,
-             dpi: int = 110) -> list:
+             dpi: int = 110, learning: Sequence = ()) -> list:
     """Write one case's results to ``out_dir`` (created if needed).
 
     Parameters
@@ -262,6 +262,9 @@ def save_run(out_dir, results: Sequence, config: dict, figures: bool = True,
         From :func:`make_config`.
     figures : bool
         Write the PNG figures (:func:`auvctl.plots.standard_figures`).
+    learning : sequence of ILCResult
+        Learning runs among ``results``: adds their learning curve and learned signals
+        (PNG) and ``ilc_feedforward.npz`` (the learned U to resume from, ``--ilc-init``).
 
     Returns
     -------
@@ -273,7 +276,16 @@ def save_run(out_dir, results: Sequence, config: dict, figures: bool = True,
     scenario = results[0].scenario
     payloads: list[tuple[str, bytes]] = []       # every payload first: a failure writes nothing
     if figures:
-        payloads += figure_payloads(plots.standard_figures(results, scenario), dpi)
+        payloads += figure_payloads(plots.standard_figures(_figure_results(results), scenario),
+                                    dpi)
+        for res in learning:
+            payloads += figure_payloads({"learning_curve": plots.learning_curve(res),
+                                         "learned_signals": plots.learned_signals(res)}, dpi)
+    for res in learning:
+        payloads.append(("ilc_feedforward.npz", npz_bytes({
+            "U": res.feedforward, "t": res.trials[0].t,
+            "next_iteration": np.array(res.trials[-1].iteration + 1),
+            "config": np.array(to_json(res.config.to_dict())), "base": np.array(res.base)})))
     for r, tag in zip(results, plots.result_tags(results), strict=True):
         payloads.append((f"timeseries_{tag}.npz", npz_bytes(timeseries_arrays(r))))
     spec = config.get("spec")
@@ -281,6 +293,20 @@ def save_run(out_dir, results: Sequence, config: dict, figures: bool = True,
     payloads.append(("metrics.json", to_json(summary(results, spec), indent=1) + "\n"))
     payloads.append(("config.json", to_json(config, indent=1) + "\n"))
     return write_payloads(out_dir, payloads)
+
+
+def _figure_results(results: list) -> list:
+    """The runs the standard figures show: every run, but of a learning controller only its
+    first learning trial and its last (the JSON and the time series keep every trial)."""
+    out, by_name = [], {}
+    for r in results:
+        by_name.setdefault(r.controller, []).append(r)
+    for runs in by_name.values():
+        if len(runs) <= 2:
+            out += runs
+        else:
+            out += [runs[1], runs[-1]]
+    return out
 
 
 def figure_payloads(figs: dict, dpi: int = 110) -> list:

@@ -37,6 +37,7 @@ from . import reference
 from .controllers import DIARC, ISMC, DIARCGains, ISMCGains
 from .errors import FieldError
 from .guidance import KinematicsGains
+from .ilc import SerialILC
 from .params import FIELDS, AUVParams
 from .scenarios import Scenario
 from .simulator import PATHS
@@ -45,9 +46,11 @@ PAPER_TRAJECTORIES = ("combined", "helical")
 DISTURBANCES = ("none", "1", "2")
 DEVIATIONS = ("paper", "none", "random")
 # Names that are taken but not built yet: refused with what they will be.
-RESERVED_CONTROLLERS = {
-    "larc": "is reserved for LARC (serial ILC learning on DIARC), which is not built yet",
-}
+RESERVED_CONTROLLERS: dict = {}
+# Learning controllers: serial ILC (auvctl.ilc) over repeated trials on a base dynamics law.
+LEARNING = {"larc": "serial ILC over trials on the base law (the paper's LARC on DIARC)"}
+BASES = ("diarc", "ismc")
+CONTROLLERS = tuple(sorted(ctrl_mod.REGISTRY)) + tuple(sorted(LEARNING))
 MAX_STEPS = 10_000_000        # 1e5 s at 0.01 s: beyond this the logs alone exceed several GB
 MAX_DURATION = 100_000.0      # s
 GAIN_CLASSES = {"kinematics": KinematicsGains, "diarc": DIARCGains, "ismc": ISMCGains}
@@ -60,7 +63,8 @@ FIELD_DOC = {
                   "FUNC(t) -> (x_d, y_d, z_d) in CasADi operations (m, z down)",
     "disturbance": "none, the paper's 1 (Eq. 34) or 2 (Eq. 35), or FILE.py:FUNC with "
                    "FUNC(t, nu, params) -> (Du, Dv, Dw, Dq, Dr)",
-    "controller": "comma-separated dynamics laws: " + ", ".join(sorted(ctrl_mod.REGISTRY)),
+    "controller": "comma-separated controllers: diarc, ismc, larc (serial ILC on --base over "
+                  "--iterations learning trials)",
     "duration": "length of the run, s",
     "dt": "sample time, s (at most 0.1)",
     "deviation": "controller's parameter belief: paper (true x (1 - delta)), none (exact), "
@@ -75,6 +79,12 @@ FIELD_DOC = {
              "follows the stated rule from DIARC's gains unless given",
     "sim_path": "evaluation path: auto (compiled C when a compiler works, else CasADi's VM), "
                 "compiled, vm; results are the same, only speed differs",
+    "iterations": "learning trials of larc after trial 0 (a positive integer)",
+    "base": "base dynamics law of larc: diarc (the paper's LARC) or ismc",
+    "ilc_gains": "learning gains L along,cross,vertical, each in (0, 1] (Eq. 4)",
+    "ilc_cutoff": "cut-off of the zero-phase Butterworth Q filter, Hz (below 1/(2 dt))",
+    "ilc_window": "start-up taper t0,t1 in s: nothing is learned before t0",
+    "ilc_init": "resume learning from a saved feedforward (ilc_feedforward.npz of a run)",
 }
 
 
@@ -99,6 +109,23 @@ def _text_seed(text: str) -> int:
         return int(text, 10)
     except ValueError:
         raise FieldError("seed", text, "must be an integer >= 0", "RunSpec") from None
+
+
+def _text_int(name: str, text: str) -> int:
+    try:
+        return int(text, 10)
+    except ValueError:
+        raise FieldError(name, text, "must be a positive integer", "RunSpec") from None
+
+
+def _text_tuple(name: str, text: str, n: int, what: str) -> tuple:
+    try:
+        vals = tuple(float(p) for p in text.split(","))
+    except ValueError:
+        vals = ()
+    if len(vals) != n:
+        raise FieldError(name, text, f"must be {what}", "RunSpec")
+    return vals
 
 
 def _text_triple(name: str, text: str) -> tuple:
@@ -135,6 +162,10 @@ _PARSERS = {
     "strict": lambda t: t if isinstance(t, bool) else t.lower() in ("1", "true", "yes"),
     "vehicle": lambda t: _text_json_file("vehicle", t),
     "gains": lambda t: _text_json_file("gains", t),
+    "iterations": lambda t: _text_int("iterations", t),
+    "ilc_gains": lambda t: _text_tuple("ilc_gains", t, 3, "three numbers Lx,Ly,Lz"),
+    "ilc_cutoff": lambda t: _text_number("ilc_cutoff", t),
+    "ilc_window": lambda t: _text_tuple("ilc_window", t, 2, "two numbers T0,T1 in s"),
 }
 
 
@@ -164,6 +195,12 @@ class RunSpec:
     vehicle: dict | None = None
     gains: dict | None = None
     sim_path: str = "auto"
+    iterations: int = 1
+    base: str = "diarc"
+    ilc_gains: tuple = SerialILC.gains
+    ilc_cutoff: float = SerialILC.cutoff_hz
+    ilc_window: tuple = SerialILC.window
+    ilc_init: str | None = None
 
     def __post_init__(self) -> None:
         set_ = lambda name, value: object.__setattr__(self, name, value)  # noqa: E731
@@ -209,6 +246,38 @@ class RunSpec:
             raise FieldError("strict", self.strict, "must be true or false", "RunSpec")
         set_("vehicle", self._check_vehicle(self.vehicle))
         set_("gains", self._check_gains(self.gains))
+        self._check_learning()
+
+    def _check_learning(self) -> None:
+        it = self.iterations
+        if isinstance(it, bool) or not isinstance(it, int) or it < 1:
+            raise FieldError("iterations", it, "must be a positive integer", "RunSpec")
+        if self.base not in BASES:
+            raise FieldError("base", self.base, f"allowed: {', '.join(BASES)}", "RunSpec")
+        for name, n in (("ilc_gains", 3), ("ilc_window", 2)):
+            v = getattr(self, name)
+            if not isinstance(v, (list, tuple)) or len(v) != n:
+                raise FieldError(name, v, f"must be {n} numbers", "RunSpec")
+            object.__setattr__(self, name, tuple(v))
+        try:
+            self.learning().validate_for(self.dt)
+        except FieldError:
+            raise
+        except ValueError as exc:       # SerialILC names its own field: map it to ours
+            text = str(exc)
+            name = ("ilc_gains" if "gains" in text else "ilc_window" if "window" in text
+                    else "ilc_cutoff")
+            head, sep, tail = text.partition(" must ")
+            raise FieldError(name, getattr(self, name), f"must {tail}" if sep else text,
+                             "RunSpec") from None
+        if self.ilc_init is not None and (not isinstance(self.ilc_init, str)
+                                          or not self.ilc_init.strip()):
+            raise FieldError("ilc_init", self.ilc_init, "must be a file name", "RunSpec")
+
+    def learning(self) -> SerialILC:
+        """The serial learning law of ``larc`` (:class:`auvctl.ilc.SerialILC`)."""
+        return SerialILC(gains=self.ilc_gains, cutoff_hz=self.ilc_cutoff,
+                         window=self.ilc_window)
 
     # -- field checks ------------------------------------------------------------------
 
@@ -219,17 +288,15 @@ class RunSpec:
         if (not isinstance(value, (list, tuple)) or not value
                 or not all(isinstance(c, str) and c.strip() for c in value)):
             raise FieldError("controller", value, "must be one or more names, comma-separated "
-                             f"(e.g. ismc,diarc); allowed: {', '.join(sorted(ctrl_mod.REGISTRY))}",
-                             "RunSpec")
+                             f"(e.g. ismc,diarc); allowed: {', '.join(CONTROLLERS)}", "RunSpec")
         names = tuple(c.strip().lower() for c in value)
         for n in names:
             if n in RESERVED_CONTROLLERS:
                 raise FieldError("controller", n, f"{RESERVED_CONTROLLERS[n]}; allowed now: "
-                                 f"{', '.join(sorted(ctrl_mod.REGISTRY))}", "RunSpec")
-            if n not in ctrl_mod.REGISTRY:
+                                 f"{', '.join(CONTROLLERS)}", "RunSpec")
+            if n not in CONTROLLERS:
                 raise FieldError("controller", n, "unknown controller; allowed: "
-                                 f"{', '.join(sorted(ctrl_mod.REGISTRY))} (comma-separated)",
-                                 "RunSpec")
+                                 f"{', '.join(CONTROLLERS)} (comma-separated)", "RunSpec")
         dup = sorted({n for n in names if names.count(n) > 1})
         if dup:
             raise FieldError("controller", ",".join(names), f"{', '.join(dup)} given more "
@@ -316,7 +383,7 @@ class RunSpec:
             raise FieldError("spec", unknown, f"unknown key(s); allowed: "
                              f"{', '.join(cls.fields())}", "config")
         kw = dict(data)
-        for key in ("controller", "initial"):
+        for key in ("controller", "initial", "ilc_gains", "ilc_window"):
             if isinstance(kw.get(key), list):
                 kw[key] = tuple(kw[key])
         return cls(**kw)
@@ -382,8 +449,14 @@ class RunSpec:
             raise FieldError("trajectory", spec.trajectory, " ".join(str(exc).split()),
                              "RunSpec") from None
         _check_disturbance_output(scenario, spec.disturbance)
-        laws = [self._law(name, gains) for name in spec.controller]
-        return Run(spec=spec, scenario=scenario, laws=laws, files=files, notes=notes)
+        laws = [self._law(spec.base if name in LEARNING else name, gains)
+                for name in spec.controller]
+        init = None
+        if spec.ilc_init is not None:
+            init, files["ilc_init"] = load_feedforward(spec.ilc_init, scenario.n_steps)
+            spec = spec.replace(ilc_init=files["ilc_init"]["path"])
+        return Run(spec=spec, scenario=scenario, laws=laws, files=files, notes=notes,
+                   ilc_init=init)
 
     @staticmethod
     def _law(name: str, gains: dict):
@@ -406,6 +479,11 @@ class Run:
     laws: list
     files: dict = field(default_factory=dict)
     notes: list = field(default_factory=list)
+    ilc_init: object = None          # (n, 3) feedforward to resume learning from, or None
+
+    def learns(self, k: int) -> bool:
+        """Whether controller ``k`` of the spec is a learning controller (``larc``)."""
+        return self.spec.controller[k] in LEARNING
 
 
 class _as_field:
@@ -433,6 +511,27 @@ def _check_disturbance_output(scenario: Scenario, value: str) -> None:
     if d0.shape != (5,) or not all(math.isfinite(v) for v in d0):
         raise FieldError("disturbance", value, f"gives {[float(v) for v in d0]} at t = 0 s; "
                          "allowed: five finite values (Du, Dv, Dw, Dq, Dr)", "RunSpec")
+
+
+def load_feedforward(value: str, n: int):
+    """A saved learned feedforward ``U`` (NPZ with an (n, 3) array ``U``) → (U, record)."""
+    import numpy as np
+
+    path = Path(value).expanduser()
+    try:
+        raw = path.read_bytes()
+        with np.load(path) as data:
+            U = np.array(data["U"], dtype=float)
+    except FileNotFoundError:
+        raise FieldError("ilc_init", value, "no such file (expected ilc_feedforward.npz of a "
+                         "larc run)", "RunSpec") from None
+    except (OSError, ValueError, KeyError) as exc:
+        raise FieldError("ilc_init", value, f"not a saved feedforward (an NPZ with 'U'): "
+                         f"{' '.join(str(exc).split())}", "RunSpec") from None
+    if U.shape != (n, 3) or not np.all(np.isfinite(U)):
+        raise FieldError("ilc_init", value, f"holds U of shape {U.shape}; this run needs "
+                         f"({n}, 3) finite values (same duration and dt)", "RunSpec")
+    return U, {"path": str(path.resolve()), "sha256": hashlib.sha256(raw).hexdigest()}
 
 
 def load_user_function(kind: str, value: str):

@@ -1,8 +1,8 @@
 """Shared test configuration and independent numpy transcriptions of the paper's references.
 
-The transcriptions below are written from the paper's text (Eq. 33 with the fix of docs/paper.md that
-the first piecewise block is x_d, and Eq. 36), not from ``auvctl.reference``; they are the
-references the library is checked against.
+The transcriptions below are written from the paper's text (Eq. 33 with the fix of
+docs/paper.md that the first piecewise block is x_d, and Eq. 36), not from
+``auvctl.reference``; they are the references the library is checked against.
 """
 
 from __future__ import annotations

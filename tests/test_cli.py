@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import json
 import os
-import sys
 import tempfile
 from pathlib import Path
 
@@ -247,7 +246,7 @@ BAD = [
     (["--disturbance", "{dir}/dist.py:four"], "--disturbance"),
     (["--disturbance", "{dir}/dist.py:nan"], "--disturbance"),
     (["--disturbance", "{dir}/dist.py"], "--disturbance"),
-    (["--controller", "larc"], "--controller"),
+    (["--controller", "lqr"], "--controller"),
     (["--controller", "ismc,ismc"], "--controller"),
     (["--controller", "ismc,"], "--controller"),
     (["--deviation", "half"], "--deviation"),
@@ -356,8 +355,10 @@ def test_config_v1_files_still_run(capsys, tmp_path):
     assert json.loads(out)["spec"]["duration"] == 5.0
 
 
-def test_reserved_controller_says_so(capsys):
-    code, _, err = run(capsys, "simulate", *FAST, "--controller", "larc")
+def test_reserved_controller_says_so(capsys, monkeypatch):
+    from auvctl import spec
+    monkeypatch.setitem(spec.RESERVED_CONTROLLERS, "nmpc", "is reserved for a future NMPC law")
+    code, _, err = run(capsys, "simulate", *FAST, "--controller", "nmpc")
     assert code == 2 and "reserved" in err and "allowed now" in err
 
 

@@ -23,7 +23,9 @@ FLAGS = {
     "trajectory": "--trajectory", "disturbance": "--disturbance", "controller": "--controller",
     "duration": "--duration", "dt": "--dt", "deviation": "--deviation", "seed": "--seed",
     "initial": "--initial", "strict": "--strict", "vehicle": "--vehicle", "gains": "--gains",
-    "sim_path": "--sim-path",
+    "sim_path": "--sim-path", "iterations": "--iterations", "base": "--base",
+    "ilc_gains": "--ilc-gains", "ilc_cutoff": "--ilc-cutoff", "ilc_window": "--ilc-window",
+    "ilc_init": "--ilc-init",
     # study and output options
     "runs": "--runs", "workers": "--workers", "scheduler": "--scheduler", "cases": "--cases",
     "out": "--out", "config": "--config",
@@ -70,7 +72,8 @@ def add_run_arguments(p: argparse.ArgumentParser, fields=None) -> None:
     for name in fields or RunSpec.fields():
         flag = FLAGS[name]
         default = getattr(defaults, name)
-        shown = ",".join(default) if isinstance(default, tuple) else default
+        shown = ",".join(f"{v:g}" if isinstance(v, float) else str(v) for v in default) \
+            if isinstance(default, tuple) else default
         help_ = FIELD_DOC[name] + (f" (default {shown})" if default not in (None, False) else "")
         if name == "strict":
             p.add_argument(flag, default=S, action="store_true", help=help_)

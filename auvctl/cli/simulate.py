@@ -13,10 +13,12 @@ the first step is simulated, and outputs are written only after every run succee
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 
 from .. import results as files
 from ..errors import FieldError
+from ..ilc import LearningError, learn
 from ..report import format_report
 from ..simulator import simulate
 from .common import (
@@ -100,17 +102,35 @@ def run(args: argparse.Namespace) -> int:
     for w in notes:
         print(f"auvctl {NAME}: note: {w}", file=err)
 
-    sc, results = built.scenario, []
-    bar = Progress(NAME, sc.n_steps * len(built.laws), quiet=args.quiet)
+    sc, results, learning, failure = built.scenario, [], [], None
+    spec = built.spec
+    trials = [spec.iterations + 1 if built.learns(k) else 1 for k in range(len(built.laws))]
+    bar = Progress(NAME, sum(trials), unit="run", quiet=args.quiet)
     try:
         for k, law in enumerate(built.laws):
-            bar.set_label(f"{law.name} on {sc.name}")
-            results.append(simulate(sc, law, strict=built.spec.strict, path=built.spec.sim_path,
-                                    progress=lambda d, n, k=k: bar(k * n + d)))
+            done = sum(trials[:k])
+            name = spec.controller[k]
+            bar.set_label(f"{name} on {sc.name}")
+            if not built.learns(k):
+                results.append(simulate(sc, law, strict=spec.strict, path=spec.sim_path,
+                                        progress=lambda d, n, b=done: bar(b + d / n)))
+                continue
+            try:
+                res = learn(sc, spec.iterations, base=law, ilc=spec.learning(),
+                            init=built.ilc_init, strict=spec.strict, path=spec.sim_path,
+                            progress=lambda d, n, b=done: bar(b + d))
+            except LearningError as exc:     # keep and write the trials already done
+                res, failure = exc.result, exc
+            learning.append(res)
+            results += [dataclasses.replace(r, controller=name) for r in res.trials]
+            if failure is not None:
+                break
     finally:
         wall = bar.close()
     if not args.quiet:
         print(f"auvctl {NAME}: {len(results)} run(s) in {wall:.1f} s", file=err)
+    if not results:
+        raise failure
 
     summary = files.summary(results, built.spec)
     written = []
@@ -118,7 +138,7 @@ def run(args: argparse.Namespace) -> int:
         use_agg()
         config = files.make_config(built.spec, results, built.files, command=NAME)
         try:
-            written = files.save_run(out_dir, results, config)
+            written = files.save_run(out_dir, results, config, learning=learning)
         except OSError as exc:
             print(f"auvctl {NAME}: error: --out: {out_dir}: cannot write: {exc}", file=err)
             return 1
@@ -131,4 +151,9 @@ def run(args: argparse.Namespace) -> int:
     else:
         print(format_report(summary, sc))
     sys.stdout.flush()
+    if failure is not None:
+        print(f"auvctl {NAME}: simulation failed: {one_line(failure)} (the {len(results)} "
+              "trial(s) done are reported" + (" and written" if out_dir else "") + ")",
+              file=err)
+        return 1
     return 0

@@ -1,0 +1,719 @@
+"""Frequency-domain design and convergence certificate of the serial ILC (Eqs. 3-5).
+
+The serial law of Eq. (4), U_{j+1} = Q[U_j + L·E_j], shifts the reference of the kinematics
+law by η_ILC = (s, h, e) in the path frame {F} (Eq. 5). With C the closed loop from that
+shift to the path-frame position error η_1e, and auvctl's sign convention (η_1e is output
+minus reference, so the paper's E_j is −η_1e), one trial maps the error as
+
+    e_{j+1} = Q(1 − L·C) e_j + (1 − Q) d,
+
+and the trials converge monotonically in the ℓ2 sense when |Q(jω)|·|1 − L·C(jω)| < 1 at every
+frequency (Bristow, Tharayil & Alleyne 2006, IEEE Control Systems Magazine, Sec. "Robustness").
+Q is applied forward and backward (zero phase), so its effective gain is |Q0(e^{jωdt})|².
+
+How C is obtained here
+----------------------
+* **From the model** (:func:`linearize`): the simulator's closed-loop step
+  ``(z, t, ilc, world) -> z_next`` is rewritten in coordinates relative to the reference —
+  position as the path-frame error η_1e, heading as ψ − ψ_d, the rest unchanged — and
+  differentiated with ``ca.jacobian`` at an operating point taken from an undisturbed run
+  of a *trim* trajectory (straight leg, steady turn, steady helix) at a late sample. On these
+  trims the relative-coordinate map does not depend on t (the plant and both laws are
+  invariant to a rotation about the vertical and a change of depth), so freezing it at one
+  sample is exact for the trim itself; what is frozen is the operating point (the small slow
+  drift left in the DIARC estimates, and the excursions the disturbance causes around the
+  trim). Along a general curved path the loop is time-varying and this is a local model.
+  The map has 9 inputs (η_ILC, η̇_ILC, η̈_ILC); a shift s carries its derivatives, so
+  C(jω) = G_0(e^{jωdt}) + jω G_1(e^{jωdt}) + (jω)² G_2(e^{jωdt}), G_k the 3-input blocks.
+* **From data** (:func:`empirical_response`): trials with a periodic multisine added on one
+  shift axis at a time (with its exact derivatives), the response minus an unexcited trial,
+  through ``scipy.signal.csd`` / ``welch``.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+from scipy import signal
+
+from . import controllers as ctrl_mod
+from . import disturbance as dist_mod
+from . import reference, simulator
+from .compiled import compile_loop, cse_function
+from .guidance import rotation_F
+from .ilc import SerialILC, learn
+from .params import HYDRO, AUVParams, Deviation, make_belief
+from .reference import path_angles
+from .scenarios import Scenario
+
+OMEGA_DIST = 0.3                     # rad/s: the line of Disturbances 1 and 2 (Eqs. 34-35)
+AXES = ("along", "cross", "vertical")
+TRIMS = ("straight", "turn", "helix")
+TRIM_DURATION = 400.0                # s of undisturbed trim run before linearising
+AVG_EVERY = 50                       # samples between the states of an averaged model
+AVG_SPAN = 2 * math.pi / 0.1         # s: one period of the paper's slowest disturbance line
+PHASOR_T0 = 100.0                    # s: start of the window of the 0.3 rad/s phasor
+# Classes of the belief deviation (Section 4): translational inertias ±10 %, rotational
+# inertias and hydrodynamic coefficients ±30 %; one δ per class for the corners.
+CLASSES = {"inertia": ("m11", "m22", "m33"), "rotational": ("m55", "m66"), "hydro": HYDRO}
+
+
+# --------------------------------------------------------------------------------------------
+# design defaults and the Q filter
+# --------------------------------------------------------------------------------------------
+def design_defaults() -> dict:
+    """Gains, cutoff (Hz) and order of the serial ILC: :class:`auvctl.ilc.SerialILC`'s."""
+    cfg = SerialILC()
+    return {"gains": cfg.gains, "cutoff_hz": cfg.cutoff_hz, "order": cfg.order,
+            "source": "auvctl.ilc.SerialILC"}
+
+
+def _design(gains, cutoff_hz, order) -> tuple:
+    d = design_defaults()
+    gains = d["gains"] if gains is None else tuple(float(g) for g in gains)
+    cutoff_hz = d["cutoff_hz"] if cutoff_hz is None else float(cutoff_hz)
+    order = d["order"] if order is None else int(order)
+    if len(gains) != 3:
+        raise ValueError(f"gains needs 3 values (along, cross, vertical), got {gains!r}")
+    return gains, cutoff_hz, order
+
+
+def q_sos(cutoff_hz: float, order: int, dt: float) -> np.ndarray:
+    """The single-pass Butterworth low-pass Q0 (second-order sections) at sample time dt —
+    the learning law's own filter (:meth:`auvctl.ilc.SerialILC.q_sos`)."""
+    return SerialILC(cutoff_hz=cutoff_hz, order=order).q_sos(dt)
+
+
+def q_gain(omega, cutoff_hz: float, order: int, dt: float) -> np.ndarray:
+    """Effective zero-phase Q of sosfiltfilt: |Q0(e^{jω dt})|² at ω (rad/s)."""
+    omega = np.atleast_1d(np.asarray(omega, dtype=float))
+    return SerialILC(cutoff_hz=cutoff_hz, order=order).q_response(omega / (2 * np.pi), dt)
+
+
+def default_grid(dt: float, n: int = 300, w_min: float = 1e-3) -> np.ndarray:
+    """Log-spaced frequencies (rad/s) from ``w_min`` to Nyquist π/dt, with ω0 = 0.3 included."""
+    w = np.geomspace(w_min, math.pi / dt, n)
+    return np.unique(np.append(w, OMEGA_DIST))
+
+
+# --------------------------------------------------------------------------------------------
+# trims and the uncertainty set
+# --------------------------------------------------------------------------------------------
+def trim_trajectory(name: str, duration: float = TRIM_DURATION, speed: float = 1.5,
+                    radius: float = 50.0, depth: float = 15.0) -> reference.Trajectory:
+    """A steady manoeuvre: ``straight`` (constant heading and depth at ``speed``), ``turn``
+    (level circle of ``radius`` at the paper's arc rate 0.01π rad/s, as in Eq. 33) or
+    ``helix`` (Eq. 36: the same circle descending at 0.1 m/s)."""
+    c = 0.01 * math.pi
+    if name == "straight":
+        def func(t):
+            return speed * t, 0 * t, depth + 0 * t
+    elif name == "turn":
+        def func(t):
+            return radius * ca.sin(c * t), -radius * ca.cos(c * t) + radius, depth + 0 * t
+    elif name == "helix":
+        def func(t):
+            return radius * ca.sin(c * t), -radius * ca.cos(c * t) + radius, 0.1 * t + 5
+    else:
+        raise ValueError(f"trim must be one of {TRIMS}, got {name!r}")
+    return reference.Trajectory(func, duration, name=f"trim-{name}")
+
+
+_TRAJ_CACHE: dict = {}
+
+
+def _trim_traj(name: str, duration: float) -> reference.Trajectory:
+    # one Trajectory object per trim keeps the simulator's compiled-loop cache warm
+    key = (name, duration)
+    if key not in _TRAJ_CACHE:
+        _TRAJ_CACHE[key] = trim_trajectory(name, duration)
+    return _TRAJ_CACHE[key]
+
+
+def trim_scenario(name: str, base: Scenario, disturbance=None,
+                  duration: float = TRIM_DURATION) -> Scenario:
+    """The trim ``name`` with the plant, belief, gains, limits and dt of ``base``; starts on
+    the reference at the reference speed; no disturbance unless given."""
+    traj = _trim_traj(name, duration)
+    th, psi, U = traj.angles(0.0)
+    pos = traj.position(0.0)
+    x0 = (*pos, th, psi, U, 0.0, 0.0, 0.0, 0.0)
+    return Scenario(trajectory=traj, disturbance=dist_mod.resolve(disturbance), x0=x0,
+                    true_params=base.true_params, belief=base.belief, dt=base.dt,
+                    duration=duration, limits=base.limits, kinematics=base.kinematics,
+                    name=f"trim-{name}")
+
+
+@dataclass(frozen=True)
+class Draw:
+    """One member of the parameter-uncertainty set: a label and the controller's belief."""
+
+    label: str
+    belief: object
+
+
+def uncertainty_set(true: AUVParams, n_random: int = 3, seed: int = 0,
+                    deviation: Deviation | None = None) -> list[Draw]:
+    """The beliefs the certificate is checked on.
+
+    The deviation box (belief = true·(1 − δ), |δ| ≤ 10 % on m11..m33, ≤ 30 % on m55, m66 and
+    the hydrodynamic coefficients) is sampled by its corners with one δ per class —
+    translational inertias, rotational inertias, hydrodynamic coefficients: 2³ = 8 corners,
+    the paper's deviation being the (+, +, +) corner — plus the exact model (δ = 0) and
+    ``n_random`` independent uniform draws of every coefficient (``make_belief(..., "random",
+    seed + i)``). The bounds of Ω_θ are built from each belief as ``make_belief`` does.
+    """
+    deviation = deviation or Deviation()
+    draws = [Draw("exact", make_belief(true, "none"))]
+    for signs in np.ndindex(2, 2, 2):
+        factors, label = {}, []
+        for (cls, names), sgn in zip(CLASSES.items(), signs, strict=True):
+            s = 1.0 if sgn == 0 else -1.0
+            label.append(f"{cls}{'+' if s > 0 else '-'}")
+            for f in names:
+                factors[f] = 1.0 - s * deviation.max_for(f)
+        # make_belief(·, "none") on the deviated vehicle: belief = true·(1 − δ) and the
+        # bounds belief/(1 ± δ_max), exactly as make_belief builds them for a drawn δ
+        b = make_belief(true.scaled(factors), "none", deviation=deviation)
+        draws.append(Draw(" ".join(label), b))
+    for i in range(n_random):
+        draws.append(Draw(f"random{seed + i}", make_belief(true, "random", seed + i,
+                                                           deviation=deviation)))
+    return draws
+
+
+# --------------------------------------------------------------------------------------------
+# linearisation in coordinates relative to the reference
+# --------------------------------------------------------------------------------------------
+def _key(scenario: Scenario, law) -> tuple:
+    return (scenario.trajectory.func, scenario.disturbance.func, len(scenario.disturbance.phase),
+            repr(law.to_dict()), scenario.dt, repr(scenario.kinematics), scenario.limits.tau_max)
+
+
+class _Runner:
+    """The closed-loop step and its compiled ``CHUNK``-step loop (shared disk cache with the
+    simulator), used to reach an operating point and return the whole carried state."""
+
+    def __init__(self, scenario: Scenario, law) -> None:
+        self.step = cse_function(simulator.build_step(scenario, law))
+        self.law = law
+        self._short: dict = {}
+        fn, info = compile_loop(self.step, simulator.CHUNK)
+        self.loop = fn if info["path"] == "compiled" else simulator.build_chunk(
+            self.step, simulator.CHUNK)
+
+    def run(self, scenario: Scenario, t_lin: float, n_avg: int = 0,
+            every: int = AVG_EVERY) -> list:
+        """Carried states z of an unexcited run of ``scenario``: at sample ``t_lin``, then
+        ``n_avg`` more each ``every`` samples after it."""
+        world = simulator.world_vector(scenario)
+        z = np.concatenate([scenario.x0, np.zeros(3), self.law.initial_state(scenario.belief)])
+        dt = scenario.dt
+        n_lin = int(round(t_lin / dt))
+        k, n = 0, simulator.CHUNK
+        zeros = np.zeros((simulator.N_ILC, n))
+        while k + n <= n_lin:
+            t = (k + np.arange(n)) * dt
+            z = np.asarray(self.loop(z, t.reshape(1, -1), zeros, world)[0]).ravel()
+            k += n
+        z = self._steps(z, k, n_lin - k, world, dt)
+        out = [(n_lin * dt, z)]
+        k = n_lin
+        for _ in range(n_avg):
+            z = self._steps(z, k, every, world, dt)
+            k += every
+            out.append((k * dt, z))
+        for _, zz in out:
+            if not np.all(np.isfinite(zz)):
+                raise simulator.SimulationError(f"trim run {scenario.name} diverged")
+        return out
+
+    def _steps(self, z, k, m, world, dt):
+        if m <= 0:
+            return z
+        if m not in self._short:                 # a short VM chunk (built once per m)
+            self._short[m] = simulator.build_chunk(self.step, m)
+        t = (k + np.arange(m)) * dt
+        return np.asarray(self._short[m](z, t.reshape(1, -1), np.zeros((simulator.N_ILC, m)),
+                                      world)[0]).ravel()
+
+
+class _Linearizer:
+    """Jacobians of the relative-coordinate step, built once with ``world`` symbolic."""
+
+    def __init__(self, scenario: Scenario, law) -> None:
+        step = cse_function(simulator.build_step(scenario, law))
+        nz = step.size1_in(0)
+        zr = ca.SX.sym("zr", nz)
+        t = ca.SX.sym("t")
+        ilc = ca.SX.sym("ilc", simulator.N_ILC)
+        world = ca.SX.sym("world", step.size1_in(3))
+        traj = scenario.trajectory
+
+        def frame(tt):
+            pos = traj.expr(tt)
+            th, psi, _ = path_angles(ca.jacobian(pos, tt))
+            return pos, rotation_F(th, psi), psi
+
+        pos0, R0, psi0 = frame(t)
+        z_abs = ca.vertcat(pos0 + R0 @ zr[0:3], zr[3], zr[4] + psi0, zr[5:])
+        z_next = step(z_abs, t, ilc, world)[0]
+        t1 = ca.SX.sym("t1")
+        pos1, R1, psi1 = frame(t1)
+        zn = ca.vertcat(R1.T @ (z_next[0:3] - pos1), z_next[3], z_next[4] - psi1, z_next[5:])
+        zn = ca.substitute(zn, t1, t + scenario.dt)
+        # absolute -> relative: η_1e = R(θ_d, ψ_d)ᵀ(η_1 − η_1d) (Eq. 5), ψ − ψ_d
+        self.to_rel = ca.Function("to_rel", [zr, t], [ca.vertcat(
+            R0.T @ (zr[0:3] - pos0), zr[3], zr[4] - psi0, zr[5:])])
+        self.jac = ca.Function("rel_jac", [zr, t, ilc, world],
+                               [ca.jacobian(zn, zr), ca.jacobian(zn, ilc)])
+
+
+_CACHE: dict = {}
+
+
+def _cached(cls, scenario: Scenario, law):
+    key = (cls.__name__, *_key(scenario, law))
+    if key not in _CACHE:
+        # the trajectory object is kept alive with the entry so its func's id stays unique
+        _CACHE[key] = (cls(scenario, law), scenario.trajectory, scenario.disturbance)
+    return _CACHE[key][0]
+
+
+@dataclass
+class Linearization:
+    """The closed loop linearised about a trim: δz_{k+1} = A δz_k + B δilc_k, δη_1e = Cm δz_k.
+
+    ``A`` (nz×nz) and ``B`` (nz×9) are in relative coordinates (η_1e, θ, ψ − ψ_d, ν, τ_prev,
+    controller state); ``Cm`` = [I_3 0] picks η_1e; there is no feedthrough (the error at
+    sample k depends only on the state at k).
+    """
+
+    trim: str
+    controller: str
+    draw: str
+    t_lin: float
+    dt: float
+    A: np.ndarray
+    B: np.ndarray
+    z_op: np.ndarray
+    info: dict = field(default_factory=dict)
+
+    @property
+    def Cm(self) -> np.ndarray:
+        c = np.zeros((3, self.A.shape[0]))
+        c[:, :3] = np.eye(3)
+        return c
+
+    def ss(self):
+        """``control.StateSpace`` (discrete, dt) from the 9 ILC channels to η_1e (3)."""
+        import control
+        return control.ss(self.A, self.B, self.Cm, np.zeros((3, 9)), self.dt)
+
+    def response(self, omega) -> np.ndarray:
+        """C(jω) of the shift with its derivatives, shape (nω, 3, 3):
+        G_0 + jω G_1 + (jω)² G_2 with G(e^{jωdt}) = Cm (e^{jωdt} I − A)^{-1} B."""
+        omega = np.atleast_1d(np.asarray(omega, dtype=float))
+        nz = self.A.shape[0]
+        out = np.empty((omega.size, 3, 3), dtype=complex)
+        eye = np.eye(nz)
+        Cm = self.Cm
+        for i, w in enumerate(omega):
+            zk = np.exp(1j * w * self.dt)
+            G = Cm @ np.linalg.solve(zk * eye - self.A, self.B)
+            s = 1j * w
+            out[i] = G[:, 0:3] + s * G[:, 3:6] + s * s * G[:, 6:9]
+        return out
+
+    def frd(self, omega):
+        """``control.FrequencyResponseData`` of C(jω) (3×3) on ``omega`` (rad/s)."""
+        import control
+        H = self.response(omega)
+        return control.frd(np.transpose(H, (1, 2, 0)), np.asarray(omega, dtype=float))
+
+    def poles(self) -> np.ndarray:
+        return np.linalg.eigvals(self.A)
+
+
+def linearize(trim: str = "helix", controller="ismc", scenario: Scenario | None = None,
+              t_lin: float = TRIM_DURATION - 10.0, duration: float | None = None,
+              draw: str = "scenario", operating: str = "trim") -> Linearization:
+    """Linearise the closed loop about ``trim`` for ``controller``.
+
+    Plant, belief, gains, limits, dt and the disturbance *model* come from ``scenario``
+    (default: the paper's helical dive with Disturbance 1); the Jacobian is that of the step
+    with this disturbance model, so its velocity-dependent terms (∂D/∂ν) enter and its purely
+    time-varying terms (zero Jacobian) do not.
+
+    ``operating``:
+      * ``"trim"`` — the carried state at ``t_lin`` of an *undisturbed* run of the trim
+        started on the reference at the reference speed (transients have died by then: the
+        ISMC integrator settles in tens of seconds, DIARC's estimates drift only slowly),
+        frozen there.
+      * ``"disturbed"`` — the run carries the scenario's disturbance, and A, B are averaged
+        over the states of one period of its slowest line (2π/0.1 s, every 0.5 s) after
+        ``t_lin``: the mean (zeroth-harmonic) term of the periodically time-varying
+        linearisation, i.e. the loop as it operates while the disturbance acts (DIARC's
+        estimates and covariances in their disturbed regime).
+    """
+    if operating not in ("trim", "disturbed"):
+        raise ValueError(f"operating must be 'trim' or 'disturbed', got {operating!r}")
+    base = scenario or _default_scenario()
+    law = ctrl_mod.make(controller)
+    n_avg = int(AVG_SPAN / (AVG_EVERY * base.dt)) if operating == "disturbed" else 0
+    if duration is None:
+        duration = t_lin + (n_avg + 1) * AVG_EVERY * base.dt + 1.0
+    lin_scen = trim_scenario(trim, base, disturbance=base.disturbance, duration=duration)
+    lz = _cached(_Linearizer, lin_scen, law)
+    run_scen = lin_scen if operating == "disturbed" else trim_scenario(
+        trim, base, disturbance=None, duration=duration)
+    states = _cached(_Runner, run_scen, law).run(run_scen, t_lin, n_avg)
+    world = simulator.world_vector(lin_scen)       # base's disturbance phases
+    A = B = 0.0
+    for tk, z in states:
+        zr = np.asarray(lz.to_rel(z, tk)).ravel()
+        Ak, Bk = (np.asarray(m) for m in lz.jac(zr, tk, np.zeros(9), world))
+        A, B = A + Ak / len(states), B + Bk / len(states)
+    zr0 = np.asarray(lz.to_rel(states[0][1], states[0][0])).ravel()
+    return Linearization(trim=trim, controller=law.name, draw=draw, t_lin=t_lin, dt=base.dt,
+                         A=A, B=B, z_op=zr0, info={"operating": operating,
+                                                   "n_states": len(states)})
+
+
+_DEFAULT: dict = {}
+
+
+def _default_scenario() -> Scenario:
+    """The paper's helical dive with Disturbance 1 (one object, so caches stay warm)."""
+    if "s" not in _DEFAULT:
+        _DEFAULT["s"] = Scenario.paper("helical", disturbance=1)
+    return _DEFAULT["s"]
+
+
+# --------------------------------------------------------------------------------------------
+# the certificate
+# --------------------------------------------------------------------------------------------
+_RESP_CACHE: dict = {}
+
+
+def responses(scenario: Scenario | None = None, controllers=("diarc", "ismc"), trims=TRIMS,
+              n_random: int = 3, seed: int = 0, omega=None,
+              operating: str = "disturbed") -> dict:
+    """C(jω) over the uncertainty set: {(controller, trim): {"omega", "labels", "C"
+    (n_draw, nω, 3, 3), "lin": Linearization of the scenario's own belief}} (cached)."""
+    base = scenario or _default_scenario()
+    omega = default_grid(base.dt) if omega is None else np.asarray(omega, dtype=float)
+    draws = uncertainty_set(base.true_params, n_random, seed)
+    out = {}
+    for controller in controllers:
+        name = ctrl_mod.make(controller).name
+        for trim in trims:
+            key = (repr(base.to_dict()), base.trajectory.func, base.disturbance.func, name,
+                   repr(ctrl_mod.make(controller).to_dict()), trim, n_random, seed,
+                   omega.tobytes(), operating)
+            if key not in _RESP_CACHE:
+                t0 = time.perf_counter()
+                Cs, labels, lins = [], [], []
+                for d in [Draw("scenario", base.belief), *draws]:
+                    lin = linearize(trim, controller, base.replace(belief=d.belief), draw=d.label,
+                                    operating=operating)
+                    Cs.append(lin.response(omega))
+                    labels.append(d.label)
+                    lins.append(lin)
+                _RESP_CACHE[key] = {"omega": omega, "labels": labels, "C": np.array(Cs),
+                                    "lin": lins[0], "seconds": time.perf_counter() - t0,
+                                    "_base": base}
+            out[(name, trim)] = _RESP_CACHE[key]
+    return out
+
+
+def bounds(C: np.ndarray, q: np.ndarray, gains) -> np.ndarray:
+    """Per-axis |Q|·|1 − L_i C_ii| and the coupled σ̄(Q(I − L C)): shape (..., nω, 4)."""
+    L = np.diag(gains)
+    diag = np.abs(1 - np.asarray(gains) * np.diagonal(C, axis1=-2, axis2=-1))
+    M = np.eye(3) - L @ C
+    sv = np.linalg.svd(M, compute_uv=False)[..., 0]
+    return q[:, None] * np.concatenate([diag, sv[..., None]], axis=-1)
+
+
+@dataclass
+class Certificate:
+    """Result of :func:`certify`.
+
+    ``entries``: one dict per (controller, trim, axis ∈ along/cross/vertical/coupled) with the
+    supremum over frequency and over the uncertainty set (``sup``), the frequency where it
+    peaks (``omega_peak`` rad/s) and the belief that attains it (``draw``), plus the value at
+    the disturbance line ω0 = 0.3 rad/s (``at_omega0``). ``holds`` is True when every sup < 1;
+    ``margin`` = 1 − max sup.
+    """
+
+    gains: tuple
+    cutoff_hz: float
+    order: int
+    dt: float
+    scenario: str
+    draws: list
+    omega: np.ndarray
+    entries: list
+    curves: dict = field(default_factory=dict, repr=False)      # worst case (nω, 4)
+    lc: dict = field(default_factory=dict, repr=False)          # L_i C_ii (n_draw, nω, 3)
+    seconds: float = 0.0
+    source: str = ""
+    operating: str = "disturbed"
+
+    @property
+    def sup(self) -> float:
+        return max(e["sup"] for e in self.entries)
+
+    @property
+    def holds(self) -> bool:
+        return self.sup < 1.0
+
+    @property
+    def margin(self) -> float:
+        return 1.0 - self.sup
+
+    def entry(self, controller: str, trim: str, axis: str) -> dict:
+        for e in self.entries:
+            if (e["controller"], e["trim"], e["axis"]) == (controller, trim, axis):
+                return e
+        raise KeyError((controller, trim, axis))
+
+    def to_dict(self) -> dict:
+        return {"gains": list(self.gains), "cutoff_hz": self.cutoff_hz, "order": self.order,
+                "dt": self.dt, "scenario": self.scenario, "design_source": self.source,
+                "operating": self.operating,
+                "q_filter": "Butterworth low-pass applied by sosfiltfilt, |Q0|^2",
+                "omega_range": [float(self.omega[0]), float(self.omega[-1])],
+                "n_omega": int(self.omega.size), "draws": list(self.draws),
+                "holds": bool(self.holds), "sup": float(self.sup),
+                "margin": float(self.margin), "seconds": float(self.seconds),
+                "entries": [dict(e) for e in self.entries]}
+
+    def format(self) -> str:
+        lines = [f"Serial ILC convergence certificate — {self.scenario}",
+                 f"L = {self.gains}, Q = Butterworth order {self.order}, cutoff "
+                 f"{self.cutoff_hz:g} Hz, applied forward-backward (|Q0|²); dt = {self.dt} s",
+                 f"ω ∈ [{self.omega[0]:.3g}, {self.omega[-1]:.4g}] rad/s ({self.omega.size} "
+                 f"points); {len(self.draws)} beliefs per trim; operating point: "
+                 f"{self.operating}",
+                 f"{'law':6s} {'trim':9s} {'axis':9s} {'sup':>7s} {'at ω rad/s':>11s} "
+                 f"{'@0.3':>7s}  worst belief"]
+        for e in self.entries:
+            flag = "" if e["sup"] < 1 else "  FAILS"
+            lines.append(f"{e['controller']:6s} {e['trim']:9s} {e['axis']:9s} {e['sup']:7.4f} "
+                         f"{e['omega_peak']:11.4g} {e['at_omega0']:7.4f}  {e['draw']}{flag}")
+        verdict = "HOLDS" if self.holds else "DOES NOT HOLD"
+        lines.append(f"certificate {verdict}: sup = {self.sup:.4f}, margin = {self.margin:+.4f}"
+                     f" ({self.seconds:.1f} s)")
+        return "\n".join(lines)
+
+
+def certify(scenario: Scenario | None = None, gains=None, cutoff_hz: float | None = None,
+            order: int | None = None, controllers=("diarc", "ismc"), trims=TRIMS,
+            n_random: int = 3, seed: int = 0, omega=None,
+            operating: str = "disturbed") -> Certificate:
+    """Check |Q|·|1 − L_i C_ii| < 1 per axis and σ̄(Q(I − L C)) < 1 at every frequency up to
+    Nyquist, every trim, every belief of :func:`uncertainty_set` and every base law.
+
+    Defaults: the paper's helical dive with Disturbance 1 (its plant, belief, dt and
+    disturbance model), the serial ILC's default design (:func:`design_defaults`), both base
+    laws, the three trims. The linearisations are cached, so a sweep of cutoffs or orders only
+    recomputes Q.
+    """
+    t0 = time.perf_counter()
+    base = scenario or _default_scenario()
+    gains, cutoff_hz, order = _design(gains, cutoff_hz, order)
+    resp = responses(base, controllers, trims, n_random, seed, omega, operating)
+    entries, curves, lc = [], {}, {}
+    labels, om = None, None
+    for (name, trim), r in resp.items():
+        om, labels = r["omega"], r["labels"]
+        q = q_gain(om, cutoff_hz, order, base.dt)
+        b = bounds(r["C"], q, gains)                      # (n_draw, nω, 4)
+        i0 = int(np.argmin(np.abs(om - OMEGA_DIST)))
+        curves[(name, trim)] = b.max(axis=0)
+        lc[(name, trim)] = np.asarray(gains) * np.diagonal(r["C"], axis1=-2, axis2=-1)
+        for a, axis in enumerate((*AXES, "coupled")):
+            d, k = np.unravel_index(int(np.argmax(b[:, :, a])), b.shape[:2])
+            entries.append({"controller": name, "trim": trim, "axis": axis,
+                            "sup": float(b[d, k, a]), "omega_peak": float(om[k]),
+                            "draw": labels[d], "at_omega0": float(b[:, i0, a].max()),
+                            "gain": float(gains[a]) if a < 3 else None})
+    return Certificate(gains=gains, cutoff_hz=cutoff_hz, order=order, dt=base.dt,
+                       scenario=base.name, draws=list(labels or []), omega=om, entries=entries,
+                       curves=curves, lc=lc, seconds=time.perf_counter() - t0,
+                       source=design_defaults()["source"], operating=operating)
+
+
+def sweep(cutoffs_hz=(0.05, 0.1, 0.25, 0.5, 1.0, 2.0), orders=(1, 2, 4), **kw) -> list[dict]:
+    """The certificate's sup per (cutoff, order): [{"cutoff_hz", "order", "sup", "holds",
+    "worst": entry}] (one set of linearisations for the whole sweep)."""
+    rows = []
+    for order in orders:
+        for fc in cutoffs_hz:
+            c = certify(cutoff_hz=fc, order=order, **kw)
+            worst = max(c.entries, key=lambda e: e["sup"])
+            rows.append({"cutoff_hz": fc, "order": order, "sup": c.sup, "holds": c.holds,
+                         "worst": worst})
+    return rows
+
+
+def predicted_contraction(trim: str = "helix", controller="ismc", scenario=None, gains=None,
+                          cutoff_hz=None, order=None, omega0: float = OMEGA_DIST,
+                          operating: str = "disturbed") -> dict:
+    """Per axis |Q(jω0)|·|1 − L_i C_ii(jω0)| of the scenario's own belief, with C(jω0)."""
+    base = scenario or _default_scenario()
+    gains, cutoff_hz, order = _design(gains, cutoff_hz, order)
+    lin = linearize(trim, controller, base, operating=operating)
+    C0 = lin.response([omega0])[0]
+    q = float(q_gain([omega0], cutoff_hz, order, base.dt)[0])
+    per = q * np.abs(1 - np.asarray(gains) * np.diag(C0))
+    return {"omega0": omega0, "q": q, "C": C0, "per_axis": dict(zip(AXES, per.tolist(),
+                                                                   strict=True)),
+            "trim": trim, "controller": lin.controller}
+
+
+# --------------------------------------------------------------------------------------------
+# data: empirical C, phasors and measured contraction
+# --------------------------------------------------------------------------------------------
+def shift_signal(t, axis: int, freqs_hz, amps, phases) -> np.ndarray:
+    """(n, 9) ILC input: a sum of sines on ``axis`` with its exact first and second
+    derivatives (the consistent derivatives a shift carries)."""
+    t = np.asarray(t, dtype=float)[:, None]
+    w = 2 * np.pi * np.asarray(freqs_hz)[None, :]
+    a, p = np.asarray(amps)[None, :], np.asarray(phases)[None, :]
+    out = np.zeros((t.shape[0], 9))
+    out[:, axis] = (a * np.sin(w * t + p)).sum(axis=1)
+    out[:, 3 + axis] = (a * w * np.cos(w * t + p)).sum(axis=1)
+    out[:, 6 + axis] = -(a * w ** 2 * np.sin(w * t + p)).sum(axis=1)
+    return out
+
+
+def empirical_response(trim: str = "helix", controller="ismc", scenario=None,
+                       period: float = 100.0, periods: int = 4, settle: float = 300.0,
+                       f_max: float = 0.5, amplitude: float = 0.02, seed: int = 0,
+                       disturbed: bool = False):
+    """C from simulated trials: a periodic multisine (lines k/period Hz up to ``f_max``,
+    amplitude ``amplitude``/(1 + (f/0.1 Hz)²) m, random phases) on one shift axis at a time
+    from ``settle`` s on; the error minus that of an unexcited trial; H_ij = P_{u_j y_i} /
+    P_{u_j u_j} by ``scipy.signal.csd`` / ``welch`` over whole periods (boxcar window,
+    segments of one period). Returns a 3×3 ``control.FrequencyResponseData`` (ω in rad/s).
+    """
+    import control
+    base = scenario or _default_scenario()
+    duration = settle + period * (periods + 1)
+    scen = trim_scenario(trim, base, disturbance=base.disturbance if disturbed else None,
+                         duration=duration)
+    n = scen.n_steps
+    t = np.arange(n) * scen.dt
+    rng = np.random.default_rng(seed)
+    freqs = np.arange(1, int(round(f_max * period)) + 1) / period
+    amps = amplitude / (1 + (freqs / 0.1) ** 2)
+    base_run = simulator.simulate(scen, controller)
+    nper = int(round(period / scen.dt))
+    keep = t >= settle + period                       # one period to settle the excitation
+    H = np.zeros((3, 3, freqs.size), dtype=complex)
+    fs = 1.0 / scen.dt
+    for j in range(3):
+        u = shift_signal(t, j, freqs, amps, rng.uniform(0, 2 * np.pi, freqs.size))
+        u[t < settle] = 0.0
+        res = simulator.simulate(scen, controller, ilc=u)
+        y = res.errors[:, :3] - base_run.errors[:, :3]
+        x = u[keep, j]
+        f, pxx = signal.welch(x, fs=fs, window="boxcar", nperseg=nper, noverlap=0,
+                              detrend=False)
+        idx = np.searchsorted(f, freqs - 1e-9)
+        for i in range(3):
+            _, pxy = signal.csd(x, y[keep, i], fs=fs, window="boxcar", nperseg=nper,
+                                noverlap=0, detrend=False)
+            # scipy's csd(x, y) is conj(X)·Y, so Pxy / Pxx = Y / X
+            H[i, j] = pxy[idx] / pxx[idx]
+    return control.frd(H, 2 * np.pi * freqs)
+
+
+def phasor(t, errors, omega0: float = OMEGA_DIST, t0: float = PHASOR_T0) -> np.ndarray:
+    """Complex amplitude per column of ``errors`` at ω0 over t ≥ t0, by projection on
+    sin/cos over a whole number of periods of 2π/0.1 s (so the 0.1 rad/s components of the
+    paper's disturbances and the other multiples of 0.1 rad/s do not leak in)."""
+    t = np.asarray(t)
+    period = 2 * np.pi / 0.1
+    n_per = int((t[-1] - t0) // period)
+    if n_per < 1:
+        raise ValueError("the trial is too short for the phasor window")
+    m = (t >= t0) & (t < t0 + n_per * period)
+    e = np.asarray(errors)[m]
+    ph = np.exp(-1j * omega0 * t[m])[:, None]
+    return 2 * (e * ph).mean(axis=0)
+
+
+def run_trials(scenario, controller, iterations: int, gains, cutoff_hz, order,
+               window=None) -> tuple[list, str]:
+    """Trials 1..iterations of serial learning (trial 1 without feedforward), by
+    :func:`auvctl.ilc.learn`."""
+    kw = {} if window is None else {"window": tuple(window)}
+    cfg = SerialILC(gains=tuple(gains), cutoff_hz=cutoff_hz, order=order, **kw)
+    out = learn(scenario, iterations - 1, base=controller, ilc=cfg)
+    return list(out.trials), "auvctl.ilc.learn"
+
+
+def measured_contraction(scenario=None, controller="ismc", iterations: int = 4, gains=None,
+                         cutoff_hz=None, order=None, trim: str = "helix",
+                         omega0: float = OMEGA_DIST, operating: str = "disturbed") -> dict:
+    """Measured per-trial contraction at ω0 against the model's prediction.
+
+    Measured: per axis |ê_{j+1}(ω0)| / |ê_j(ω0)|, ê the phasor of η_1e over t ≥ 100 s.
+    Predicted: from trim ``trim``'s C(jω0) by the trial recursion
+    ê_{j+1} = Q(1 − L C) ê_j + (1 − Q) d̂ with d̂ = ê_1 (the unfed first trial), both with the
+    3×3 coupling (``predicted``) and per axis with the diagonal only (``predicted_diag``,
+    = |Q|·|1 − L_i C_ii| when Q(ω0) = 1). Also returns θ̂ spread between trials for DIARC.
+    """
+    base = scenario or _default_scenario()
+    gains, cutoff_hz, order = _design(gains, cutoff_hz, order)
+    trials, source = run_trials(base, controller, iterations, gains, cutoff_hz, order)
+    ph = np.array([phasor(r.t, r.errors[:, :3], omega0) for r in trials])      # (J, 3)
+    measured = np.abs(ph[1:]) / np.abs(ph[:-1])
+    lin = linearize(trim, controller, base, operating=operating)
+    C0 = lin.response([omega0])[0]
+    q = float(q_gain([omega0], cutoff_hz, order, base.dt)[0])
+    L = np.diag(gains)
+    d = ph[0]
+    pred, pred_d = [d], [d]
+    M = q * (np.eye(3) - L @ C0)
+    Md = q * (1 - np.asarray(gains) * np.diag(C0))
+    for _ in range(iterations - 1):
+        pred.append(M @ pred[-1] + (1 - q) * d)
+        pred_d.append(Md * pred_d[-1] + (1 - q) * d)
+    pred, pred_d = np.array(pred), np.array(pred_d)
+    out = {"controller": lin.controller, "trim": trim, "omega0": omega0, "source": source,
+           "operating": operating,
+           "gains": list(gains), "cutoff_hz": cutoff_hz, "order": order,
+           "amplitude": np.abs(ph).tolist(), "measured": measured.tolist(),
+           "predicted": (np.abs(pred[1:]) / np.abs(pred[:-1])).tolist(),
+           "predicted_diag": (np.abs(pred_d[1:]) / np.abs(pred_d[:-1])).tolist(),
+           "asymptotic": (q * np.abs(1 - np.asarray(gains) * np.diag(C0))).tolist(),
+           "total_mae": [float(r.metrics.total_mae) if r.metrics else None for r in trials]}
+    theta = [np.hstack([v for k, v in sorted(r.internals.items()) if k.startswith("theta_hat")])
+             if any(k.startswith("theta_hat") for k in r.internals) else None for r in trials]
+    if theta[0] is not None:
+        m = trials[0].t >= PHASOR_T0
+        out["theta_hat_spread"] = [float(np.max(np.abs(th[m] - theta[0][m]))) for th in theta]
+    return out
+
+
+def agreement(pred: float, meas: float, rel: float = 0.10, abs_small: float = 0.02,
+              small: float = 0.2) -> bool:
+    """Within ``rel`` of the prediction, or ``abs_small`` absolute where it is below ``small``."""
+    tol = abs_small if pred < small else rel * pred
+    return abs(meas - pred) <= tol
+
+
+__all__ = ["OMEGA_DIST", "AXES", "TRIMS", "CLASSES", "design_defaults", "q_sos", "q_gain",
+           "default_grid", "trim_trajectory", "trim_scenario", "Draw", "uncertainty_set",
+           "Linearization", "linearize", "responses", "bounds", "Certificate", "certify",
+           "sweep", "predicted_contraction", "shift_signal", "empirical_response", "phasor",
+           "run_trials", "measured_contraction", "agreement"]

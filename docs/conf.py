@@ -1,0 +1,193 @@
+"""Sphinx configuration for the auvctl documentation.
+
+Build (warnings are errors, as in ``tests/test_docs.py``)::
+
+    python3 -m sphinx -W --keep-going -b html docs docs/_build/html
+
+The API reference (``api.rst``) is generated from the package's numpydoc docstrings. The
+modules it covers are listed once, in :data:`API_MODULES` below; adding a module to the
+package means adding one line there (``tests/test_docs.py`` fails while a module of the
+package is in neither :data:`API_MODULES` nor :data:`API_EXCLUDED`).
+"""
+
+from __future__ import annotations
+
+import importlib
+import inspect
+import re
+
+import auvctl
+
+# -- Project -----------------------------------------------------------------------------
+
+project = "auvctl"
+author = "the auvctl developers"
+copyright = "2026, the auvctl developers"
+release = auvctl.__version__
+version = ".".join(release.split(".")[:2])
+
+# -- The API reference: the one list of documented modules -------------------------------
+
+#: Modules of the public API, in the order of the layers (core, studies, presentation).
+#: Each entry is (module, one-line summary for the section heading). This is the only list:
+#: ``api.rst`` is filled from it when the docs are built.
+API_MODULES: list[tuple[str, str]] = [
+    ("auvctl", "top-level names"),
+    # core
+    ("auvctl.errors", "the exception for bad input"),
+    ("auvctl.params", "vehicle parameters, belief and bounds"),
+    ("auvctl.model", "the CasADi plant"),
+    ("auvctl.reference", "reference trajectories"),
+    ("auvctl.disturbance", "external disturbances"),
+    ("auvctl.guidance", "path errors, FFC-LOS and the kinematics law"),
+    ("auvctl.adaptation", "projection, rate limits and least squares"),
+    ("auvctl.controllers", "dynamics-law registry"),
+    ("auvctl.controllers.base", "the dynamics-law interface"),
+    ("auvctl.controllers.diarc", "DIARC"),
+    ("auvctl.controllers.ismc", "integral sliding mode"),
+    ("auvctl.scenarios", "the world a controller acts in"),
+    ("auvctl.simulator", "the closed loop"),
+    ("auvctl.compiled", "C code generation and the compile cache"),
+    ("auvctl.metrics", "MAE and MSE as the paper's tables define them"),
+    # studies
+    ("auvctl.spec", "the one run specification"),
+    ("auvctl.ilc", "serial iterative learning over trials"),
+    ("auvctl.frequency", "ILC design and convergence certificate"),
+    ("auvctl.montecarlo", "Monte Carlo comparisons"),
+    ("auvctl.paper", "the paper's cases and published numbers"),
+    ("auvctl.reproduce", "the paper's four cases"),
+    # presentation
+    ("auvctl.plots", "figures from results"),
+    ("auvctl.report", "tables and text"),
+    ("auvctl.results", "result files: atomic writes, configurations, time series"),
+]
+
+#: Modules of the package deliberately left out of the API reference, with the reason.
+API_EXCLUDED: dict[str, str] = {
+    "auvctl.cli": "the auvctl command (and its submodules); documented by `auvctl --help`",
+}
+
+_API_MARKER = ".. auvctl-api-modules::"
+
+
+def _reexport_table(modname: str) -> list[str]:
+    """rST lines: a table of the names a package re-exports, linked to where they live."""
+    mod = importlib.import_module(modname)
+    names = [n for n in getattr(mod, "__all__", []) if not n.startswith("_")]
+    rows = []
+    for name in names:
+        obj = getattr(mod, name)
+        home = getattr(obj, "__module__", None)
+        if home is None or home == modname or not (inspect.isclass(obj)
+                                                   or inspect.isfunction(obj)):
+            continue
+        role = "class" if inspect.isclass(obj) else "func"
+        summary = (inspect.getdoc(obj) or "").strip().splitlines()
+        summary = summary[0] if summary else ""
+        rows.append((f":py:{role}:`{modname}.{name} <{home}.{obj.__qualname__}>`",
+                     summary.replace("|", "\\|")))
+    if not rows:
+        return []
+    out = ["", f"Names re-exported by ``{modname}`` (documented where they are defined):", "",
+           ".. list-table::", "   :header-rows: 1", "   :widths: 30 70", "",
+           "   * - Name", "     - Summary"]
+    for ref, summary in rows:
+        out += [f"   * - {ref}", f"     - {summary}"]
+    return out + [""]
+
+
+def _api_sections() -> str:
+    """rST for every module of :data:`API_MODULES`: heading, automodule, re-exports."""
+    lines: list[str] = []
+    for modname, summary in API_MODULES:
+        try:
+            mod = importlib.import_module(modname)
+        except ImportError:
+            mod = None  # autodoc reports the failed import as a warning
+        title = f"``{modname}`` — {summary}"
+        lines += ["", title, "-" * len(title), "", f".. automodule:: {modname}"]
+        is_package = hasattr(mod, "__path__")
+        if is_package:
+            # A package: document only what it defines itself; what it re-exports is
+            # documented once, in its defining module, and linked from a table.
+            lines += ["   :ignore-module-all:"]
+        lines += _reexport_table(modname) if is_package else []
+    return "\n".join(lines) + "\n"
+
+
+def _inject_api(app, docname, source):
+    if docname == "api" and _API_MARKER in source[0]:
+        source[0] = source[0].replace(_API_MARKER, _api_sections())
+
+
+# The docstrings write formulas as plain Unicode text, readable in ``help()``, and use |x| for an
+# absolute value; reStructuredText would read "|x|" as a substitution reference (the project
+# defines none) and fail the build. Bars in running text are therefore escaped before parsing;
+# inline literals (``...``), literal blocks (after "::"), table rows and line blocks are left
+# untouched.
+_BAR = re.compile(r"(``.*?``)|\|")
+
+
+def _escape_bars(app, what, name, obj, options, lines):
+    literal_indent = None  # indentation of the paragraph that opened a literal block
+    for k, line in enumerate(lines):
+        indent = len(line) - len(line.lstrip())
+        if literal_indent is not None:
+            if not line.strip() or indent > literal_indent:
+                continue
+            literal_indent = None
+        if line.rstrip().endswith("::"):
+            literal_indent = indent
+        text = line.strip()
+        in_table = text.startswith(("+-", "+=", "| ")) or (text.startswith("|")
+                                                          and text.endswith("|"))
+        if "|" in line and not in_table:
+            lines[k] = _BAR.sub(lambda m: m.group(1) or "\\|", line)
+
+
+def setup(app):
+    app.connect("source-read", _inject_api)
+    app.connect("autodoc-process-docstring", _escape_bars)
+    return {"parallel_read_safe": True}
+
+
+# -- General -----------------------------------------------------------------------------
+
+extensions = [
+    "myst_parser",
+    "sphinx.ext.autodoc",
+    "sphinx.ext.napoleon",
+    "sphinx.ext.mathjax",
+]
+
+source_suffix = {".rst": "restructuredtext", ".md": "markdown"}
+root_doc = "index"
+exclude_patterns = ["_build", "Thumbs.db", ".DS_Store"]
+
+myst_enable_extensions = ["dollarmath", "colon_fence"]
+myst_heading_anchors = 3
+
+# -- autodoc and napoleon (numpydoc style) -------------------------------------------------
+
+autodoc_default_options = {
+    "members": True,
+    "show-inheritance": True,
+    "member-order": "bysource",
+}
+autodoc_typehints = "description"
+autodoc_typehints_description_target = "documented"
+autodoc_class_signature = "mixed"
+# Dataclass fields are described in each class's "Attributes"/"Parameters" section. Napoleon
+# renders "Attributes" as attribute entries (not :ivar: fields, which mangle the docstrings'
+# combined entries such as "lo, hi : ndarray").
+napoleon_google_docstring = False
+napoleon_numpy_docstring = True
+napoleon_use_ivar = False
+napoleon_use_rtype = False
+napoleon_preprocess_types = False
+
+# -- HTML --------------------------------------------------------------------------------
+
+html_theme = "alabaster"
+html_title = f"auvctl {release}"
+html_static_path: list[str] = []
