@@ -28,6 +28,7 @@ Design choices (all measured on the simulator, one default for every case; the n
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from dataclasses import dataclass, field
@@ -410,7 +411,8 @@ def _base_name(base) -> str:
 def learn(scenario: Scenario, iterations: int = 1, base="diarc", ilc: SerialILC | None = None,
           init=None, strict: bool = False, path: str = "auto", progress=None,
           trial_scenario: Callable[[int], Scenario] | None = None,
-          noise: SensorNoise | None = None, seed: int | None = None) -> ILCResult:
+          noise: SensorNoise | None = None, seed: int | None = None,
+          name: str | None = None) -> ILCResult:
     """Serial learning over repeated trials of ``scenario`` on the dynamics law ``base``.
 
     Parameters
@@ -437,6 +439,9 @@ def learn(scenario: Scenario, iterations: int = 1, base="diarc", ilc: SerialILC 
         noise-free).
     seed : int, optional
         Overrides ``noise.seed`` when both are given.
+    name : str, optional
+        The controller name the trials' results carry (e.g. ``"larc"``); default the base
+        law's name.
 
     Returns
     -------
@@ -494,6 +499,8 @@ def learn(scenario: Scenario, iterations: int = 1, base="diarc", ilc: SerialILC 
         u_in = None if (j == 0 and init is None) else ilc_input(U, dt, cfg)
         try:
             res = simulate(sc, base, ilc=u_in, strict=strict, iteration=first + j, path=path)
+            if name is not None:
+                res = dataclasses.replace(res, controller=name)
         except SimulationError as exc:
             raise LearningError(f"learning trial {first + j} (iteration {first + j}, "
                                 f"{len(trials)} trials done) failed: {exc}", partial(U)) from exc

@@ -117,29 +117,63 @@ def format_report(summary: dict, scenario) -> str:
     return "\n".join(out)
 
 
+def _column(result) -> str:
+    """The paper's column name of a result: ISMC, DIARC, LARC-k (k learning trials)."""
+    name = result.controller.upper()
+    return f"{name}-{result.iteration}" if name == "LARC" else name
+
+
+def paper_columns(results) -> dict:
+    """{column: (our Metrics, the paper's values or None)} for one case; LARC-0 (the base law
+    alone) is left out, and a paper table with a single "LARC" column gets it as LARC-1."""
+    key = paper_table_key(results[0].scenario)
+    out = {}
+    for r in results:
+        col = _column(r)
+        if col == "LARC-0":
+            continue
+        out[col] = (r.metrics, paper_values(key, r.controller, r.iteration))
+    return out
+
+
+RATIOS = (("DIARC/ISMC", "DIARC", "ISMC"), ("LARC-1/DIARC", "LARC-1", "DIARC"),
+          ("LARC-1/ISMC", "LARC-1", "ISMC"), ("LARC-2/DIARC", "LARC-2", "DIARC"),
+          ("LARC-2/LARC-1", "LARC-2", "LARC-1"))
+
+
+def ratios(columns: dict, side: int) -> dict:
+    """Quotients of total MAE (and ``_mse`` of total MSE) between columns, from one side's
+    own table (0: ours, 1: the paper's); a ratio whose columns are missing is left out."""
+    out = {}
+    for name, a, b in RATIOS:
+        va, vb = (columns.get(a) or (None, None))[side], (columns.get(b) or (None, None))[side]
+        if va is None or vb is None:
+            continue
+        get = (lambda m, k: getattr(m, k)) if side == 0 else (lambda m, k: m[k])
+        out[name] = get(va, "total_mae") / get(vb, "total_mae")
+        out[f"{name}_mse"] = get(va, "total_mse") / get(vb, "total_mse")
+    return out
+
+
 def paper_summary(cases: list) -> str:
-    """Total MAE and MSE per paper case and controller, ours beside the paper's, with the
-    DIARC/ISMC ratio; ``cases`` is [(scenario, [SimResult, ...]), ...]. Fits 100 columns."""
-    header = ["Case (table)", "Controller", "MAE", "paper", "MSE", "paper"]
+    """Total MAE and MSE per paper case and column, ours beside the paper's, then the ratios
+    the paper claims beside ours; ``cases`` is [(scenario, [SimResult, ...]), ...]. Fits 100
+    columns."""
+    header = ["Case (table)", "Column", "MAE", "paper", "MSE", "paper"]
     rows = []
     for sc, results in cases:
         key = paper_table_key(sc)
         label = f"{sc.name} ({key.replace('table', '') if key else '—'})"
-        ours, paper = {}, {}
-        for r in results:
-            p = paper_values(key, r.controller, r.iteration)
-            m = r.metrics
-            ours[r.controller], paper[r.controller] = m, p
-            rows.append([label, r.controller.upper(), _fmt(m and m.total_mae),
-                         _fmt(p and p["total_mae"]), _fmt(m and m.total_mse),
-                         _fmt(p and p["total_mse"])])
+        cols = paper_columns(results)
+        for col, (m, p) in cols.items():
+            rows.append([label, col, _fmt(m and m.total_mae), _fmt(p and p["total_mae"]),
+                         _fmt(m and m.total_mse), _fmt(p and p["total_mse"])])
             label = ""
-        if {"ismc", "diarc"} <= set(ours) and ours["ismc"] and ours["diarc"]:
-            a, b, pa, pb = ours["diarc"], ours["ismc"], paper["diarc"], paper["ismc"]
-            rows.append(["", "DIARC/ISMC", _fmt(a.total_mae / b.total_mae),
-                         _fmt(pa and pb and pa["total_mae"] / pb["total_mae"]),
-                         _fmt(a.total_mse / b.total_mse),
-                         _fmt(pa and pb and pa["total_mse"] / pb["total_mse"])])
+        ours, theirs = ratios(cols, 0), ratios(cols, 1)
+        for name, _, _ in RATIOS:
+            if name in ours:
+                rows.append(["", name, _fmt(ours[name]), _fmt(theirs.get(name)),
+                             _fmt(ours[name + "_mse"]), _fmt(theirs.get(name + "_mse"))])
     return table(header, rows)
 
 

@@ -7,24 +7,35 @@ shared kinematics gains, DIARC's paper gains and ISMC's gain rule (docs/protocol
 
 from __future__ import annotations
 
+from .ilc import SerialILC, learn
 from .paper import CASES
 from .scenarios import Scenario
 from .simulator import simulate
 
+LEARNING = "larc"
+PAPER_ITERATIONS = 2          # Table 4 reports LARC after one and after two learning trials
 
-def run_cases(controllers=("ismc", "diarc"), cases=tuple(CASES), duration: float = 1000.0,
-              progress=None) -> list:
+
+def run_cases(controllers=("ismc", "diarc", LEARNING), cases=tuple(CASES),
+              duration: float = 1000.0, progress=None, iterations: int = PAPER_ITERATIONS,
+              ilc: SerialILC | None = None, base="diarc") -> list:
     """Simulate ``controllers`` on each named case (``"helical-d1"`` …).
 
     Parameters
     ----------
     controllers : sequence of str or DynamicsLaw
+        Dynamics laws, and ``"larc"``: serial learning on ``base`` over ``iterations``
+        learning trials (its results are trials 0..iterations, named "larc").
     cases : sequence of str
         Names from :data:`auvctl.paper.CASES`.
     duration : float
         Seconds (the paper: 1000).
     progress : callable(label, done, total), optional
-        Called after each chunk of each run; ``label`` is "<controller> on <case>".
+        Called after each chunk of each run (each trial for "larc"); ``label`` is
+        "<controller> on <case>".
+    iterations, ilc, base
+        The learning trials, the learning law (default :class:`auvctl.ilc.SerialILC`) and
+        the base law of "larc".
 
     Returns
     -------
@@ -41,6 +52,10 @@ def run_cases(controllers=("ismc", "diarc"), cases=tuple(CASES), duration: float
         for law in controllers:
             label = f"{getattr(law, 'name', law)} on {sc.name}"
             cb = None if progress is None else (lambda d, n, lb=label: progress(lb, d, n))
-            results.append(simulate(sc, law, progress=cb))
+            if law == LEARNING:
+                results += learn(sc, iterations, base=base, ilc=ilc, progress=cb,
+                                 name=LEARNING).trials
+            else:
+                results.append(simulate(sc, law, progress=cb))
         out.append((sc, results))
     return out

@@ -91,3 +91,14 @@ def test_learning_on_ismc_is_available():
     assert res.base == "ismc"
     assert res.totals[0] == pytest.approx(simulate(sc, "ismc").metrics.total_mae, abs=1e-12)
     assert res.totals[1] < res.totals[0]
+
+
+def test_ilc_check_exit_codes(capsys):
+    code, out, err = run(capsys, "ilc-check", "--base", "ismc", "--json")
+    assert code == 0, err
+    cert = json.loads(out)["certificate"]
+    assert cert["holds"] and cert["sup"] < 1
+    code, out, _ = run(capsys, "ilc-check", "--base", "ismc", "--ilc-cutoff", "3")
+    assert code == 1 and "DOES NOT HOLD" in out        # too wide a Q: the bound passes 1
+    code, _, err = run(capsys, "ilc-check", "--ilc-cutoff", "80")
+    assert code == 2 and err.startswith("auvctl ilc-check: error: --ilc-cutoff: ")

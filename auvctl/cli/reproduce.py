@@ -10,7 +10,7 @@ from .. import results as files
 from ..errors import FieldError
 from ..paper import CASES, case_label
 from ..report import format_report, paper_summary
-from ..reproduce import run_cases
+from ..reproduce import LEARNING, PAPER_ITERATIONS, run_cases
 from ..spec import RunSpec
 from .common import Progress, add_output_arguments, check_out_dir, use_agg
 
@@ -22,8 +22,10 @@ def register(sub) -> None:
         NAME, help="run the paper's four cases and print them beside Tables 1-4",
         description="Run the paper's four cases (" + ", ".join(case_label(c) for c in CASES)
                     + ") under the frozen protocol and print each beside the paper's table.")
-    p.add_argument("--controller", "--controllers", dest="controller", default="ismc,diarc",
-                   metavar="NAME[,NAME]", help="comma-separated controllers (default ismc,diarc)")
+    p.add_argument("--controller", "--controllers", dest="controller",
+                   default="ismc,diarc,larc", metavar="NAME[,NAME]",
+                   help="comma-separated controllers (default ismc,diarc,larc: every column "
+                        "of the paper's tables)")
     p.add_argument("--cases", default="all",
                    help="'all' or a comma-separated subset of " + ", ".join(CASES))
     add_output_arguments(p, "write one folder per case (figures, time series, configs) "
@@ -43,22 +45,27 @@ def _cases(text: str) -> tuple:
 
 
 def run(args: argparse.Namespace) -> int:
-    spec = RunSpec(controller=RunSpec.parse("controller", args.controller))
+    spec = RunSpec(controller=RunSpec.parse("controller", args.controller),
+                   iterations=PAPER_ITERATIONS)
     cases = _cases(args.cases)
     out_dir = check_out_dir(args.out) if args.out is not None else None
-    laws = spec.build().laws
-    n_runs = len(cases) * len(laws)
+    built = spec.build()
+    laws = [LEARNING if built.learns(k) else law for k, law in enumerate(built.laws)]
+    n_runs = len(cases) * sum(PAPER_ITERATIONS + 1 if law == LEARNING else 1 for law in laws)
     bar = Progress(NAME, n_runs, unit="run", quiet=args.quiet)
-    state = {"label": None, "k": -1}
+    state = {"label": None, "k": -1, "base": 0}
 
     def progress(label, done, total):       # fractional runs: the bar moves within a run
         if label != state["label"]:
-            state["label"], state["k"] = label, state["k"] + 1
+            state["label"], state["base"] = label, state["k"] + 1
             bar.set_label(label)
-        bar(state["k"] + done / total)
+        learning = label.startswith(LEARNING)
+        state["k"] = state["base"] + (done - 1 if learning else 0)
+        bar(state["base"] + (done if learning else done / total))
 
     try:
-        cases_run = run_cases(laws, cases, progress=progress)
+        cases_run = run_cases(laws, cases, progress=progress, ilc=spec.learning(),
+                              base=spec.base)
     finally:
         wall = bar.close()
     runs, case_docs = [], []

@@ -13,7 +13,6 @@ the first step is simulated, and outputs are written only after every run succee
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import sys
 
 from .. import results as files
@@ -118,11 +117,11 @@ def run(args: argparse.Namespace) -> int:
             try:
                 res = learn(sc, spec.iterations, base=law, ilc=spec.learning(),
                             init=built.ilc_init, strict=spec.strict, path=spec.sim_path,
-                            progress=lambda d, n, b=done: bar(b + d))
+                            progress=lambda d, n, b=done: bar(b + d), name=name)
             except LearningError as exc:     # keep and write the trials already done
                 res, failure = exc.result, exc
             learning.append(res)
-            results += [dataclasses.replace(r, controller=name) for r in res.trials]
+            results += res.trials
             if failure is not None:
                 break
     finally:

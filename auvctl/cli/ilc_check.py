@@ -1,0 +1,56 @@
+"""``auvctl ilc-check``: the frequency-domain convergence certificate of the serial ILC.
+
+Prints, per base law, trim and path-frame axis, the supremum over frequency and over the
+parameter-uncertainty set of |Q(jω)|·|1 − L·C(jω)| (and σ̄ of the coupled 3×3 map), where it
+peaks and the worst belief (:func:`auvctl.frequency.certify`). Exit 0 when the certificate
+holds (every bound < 1), 1 when it does not, 2 on bad input. With no options: the paper's
+helical dive with Disturbance 1 and the default design.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from .. import plots
+from .. import results as files
+from ..frequency import certify
+from ..spec import BASES, RunSpec
+from .common import add_output_arguments, add_run_arguments, check_out_dir, spec_from_args, use_agg
+
+NAME = "ilc-check"
+FIELDS = ("trajectory", "disturbance", "dt", "deviation", "seed", "vehicle", "gains", "base",
+          "ilc_gains", "ilc_cutoff")
+
+
+def register(sub) -> None:
+    p = sub.add_parser(NAME, help="certify the serial ILC design in the frequency domain",
+                       description=__doc__.split("\n\n")[1])
+    add_run_arguments(p, FIELDS)
+    add_output_arguments(p, "write convergence_bound.png, nyquist.png, certificate.txt and "
+                            "certificate.json here")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    spec = spec_from_args(args, RunSpec(duration=1000.0))
+    out_dir = check_out_dir(args.out) if args.out is not None else None
+    built = spec.build()
+    laws = (spec.base,) if hasattr(args, "base") else BASES
+    cfg = spec.learning()
+    cert = certify(built.scenario, gains=cfg.gains, cutoff_hz=cfg.cutoff_hz, order=cfg.order,
+                   controllers=laws)
+    if out_dir is not None:
+        use_agg()
+        figs = {"convergence_bound": plots.convergence_bound(cert),
+                "nyquist": plots.nyquist_disc(cert)}
+        payloads = files.figure_payloads(figs)
+        payloads += [("certificate.txt", cert.format() + "\n"),
+                     ("certificate.json", files.to_json(cert.to_dict(), indent=1) + "\n")]
+        files.write_payloads(out_dir, payloads)
+    if args.json:
+        sys.stdout.write(files.to_json({"runs": [], "certificate": cert.to_dict(),
+                                        "spec": spec.to_dict()}) + "\n")
+    else:
+        print(cert.format())
+    return 0 if cert.holds else 1
