@@ -85,6 +85,11 @@ FIELD_DOC = {
     "ilc_cutoff": "cut-off of the zero-phase Butterworth Q filter, Hz (below 1/(2 dt))",
     "ilc_window": "start-up taper t0,t1 in s: nothing is learned before t0",
     "ilc_init": "resume learning from a saved feedforward (ilc_feedforward.npz of a run)",
+    "startup_blend": "remove the initial path error smoothly through the path-frame shift "
+                     "(never on a paper case's start; on by default in Monte Carlo)",
+    "startup_time": "duration of the start-up blend, s",
+    "log_dt": "interval of the stored time series, s (a multiple of dt; default every "
+              "sample); the metrics always use every sample",
 }
 
 
@@ -160,12 +165,15 @@ _PARSERS = {
     "seed": _text_seed,
     "initial": lambda t: _text_triple("initial", t),
     "strict": lambda t: t if isinstance(t, bool) else t.lower() in ("1", "true", "yes"),
+    "startup_blend": lambda t: t if isinstance(t, bool) else t.lower() in ("1", "true", "yes"),
     "vehicle": lambda t: _text_json_file("vehicle", t),
     "gains": lambda t: _text_json_file("gains", t),
     "iterations": lambda t: _text_int("iterations", t),
     "ilc_gains": lambda t: _text_tuple("ilc_gains", t, 3, "three numbers Lx,Ly,Lz"),
     "ilc_cutoff": lambda t: _text_number("ilc_cutoff", t),
     "ilc_window": lambda t: _text_tuple("ilc_window", t, 2, "two numbers T0,T1 in s"),
+    "startup_time": lambda t: _text_number("startup_time", t),
+    "log_dt": lambda t: _text_number("log_dt", t),
 }
 
 
@@ -201,6 +209,9 @@ class RunSpec:
     ilc_cutoff: float = SerialILC.cutoff_hz
     ilc_window: tuple = SerialILC.window
     ilc_init: str | None = None
+    startup_blend: bool = False
+    startup_time: float = 30.0
+    log_dt: float | None = None
 
     def __post_init__(self) -> None:
         set_ = lambda name, value: object.__setattr__(self, name, value)  # noqa: E731
@@ -242,8 +253,16 @@ class RunSpec:
                 raise FieldError("initial", ini, "must be 3 finite numbers x, y, z (m)",
                                  "RunSpec")
             set_("initial", tuple(float(v) for v in ini))
-        if not isinstance(self.strict, bool):
-            raise FieldError("strict", self.strict, "must be true or false", "RunSpec")
+        for name in ("strict", "startup_blend"):
+            if not isinstance(getattr(self, name), bool):
+                raise FieldError(name, getattr(self, name), "must be true or false", "RunSpec")
+        set_("startup_time", _finite("startup_time", self.startup_time))
+        if self.log_dt is not None:
+            set_("log_dt", _finite("log_dt", self.log_dt))
+            k = self.log_dt / self.dt
+            if abs(k - round(k)) > 1e-9 or round(k) < 1:
+                raise FieldError("log_dt", self.log_dt, f"must be a positive multiple of dt "
+                                 f"({self.dt:g} s)", "RunSpec")
         set_("vehicle", self._check_vehicle(self.vehicle))
         set_("gains", self._check_gains(self.gains))
         self._check_learning()

@@ -25,10 +25,19 @@ FLAGS = {
     "initial": "--initial", "strict": "--strict", "vehicle": "--vehicle", "gains": "--gains",
     "sim_path": "--sim-path", "iterations": "--iterations", "base": "--base",
     "ilc_gains": "--ilc-gains", "ilc_cutoff": "--ilc-cutoff", "ilc_window": "--ilc-window",
-    "ilc_init": "--ilc-init",
+    "ilc_init": "--ilc-init", "startup_blend": "--startup-blend",
+    "startup_time": "--startup-time", "log_dt": "--log-dt",
     # study and output options
     "runs": "--runs", "workers": "--workers", "scheduler": "--scheduler", "cases": "--cases",
     "out": "--out", "config": "--config",
+}
+METAVARS = {
+    "trajectory": "{combined,helical,FILE.py:FUNC}", "disturbance": "{none,1,2,FILE.py:FUNC}",
+    "duration": "S", "dt": "S", "deviation": "{paper,none,random}", "seed": "N",
+    "initial": "x,y,z", "vehicle": "FILE.json", "gains": "FILE.json",
+    "sim_path": "{auto,compiled,vm}", "iterations": "N", "base": "{diarc,ismc}",
+    "ilc_gains": "Lx,Ly,Lz", "ilc_cutoff": "HZ", "ilc_window": "T0,T1", "ilc_init": "FILE.npz",
+    "startup_time": "S", "log_dt": "S",
 }
 # Flags that may be added to --config (they change where results go or how fast they come).
 CONFIG_COMPATIBLE = ("sim_path",)
@@ -75,13 +84,14 @@ def add_run_arguments(p: argparse.ArgumentParser, fields=None) -> None:
         shown = ",".join(f"{v:g}" if isinstance(v, float) else str(v) for v in default) \
             if isinstance(default, tuple) else default
         help_ = FIELD_DOC[name] + (f" (default {shown})" if default not in (None, False) else "")
-        if name == "strict":
-            p.add_argument(flag, default=S, action="store_true", help=help_)
+        if isinstance(default, bool):            # --flag / --no-flag
+            p.add_argument(flag, dest=name, default=S, action=argparse.BooleanOptionalAction,
+                           help=FIELD_DOC[name] + f" (default {'on' if default else 'off'})")
         elif name == "controller":
             p.add_argument(flag, "--controllers", dest=name, default=S, metavar="NAME[,NAME]",
                            help=help_)
         else:
-            p.add_argument(flag, dest=name, default=S, metavar=name.upper(), help=help_)
+            p.add_argument(flag, dest=name, default=S, metavar=METAVARS[name], help=help_)
 
 
 def add_output_arguments(p: argparse.ArgumentParser, out_help: str) -> None:
