@@ -50,6 +50,7 @@ API_MODULES: list[tuple[str, str]] = [
     ("auvctl.compiled", "C code generation and the compile cache"),
     ("auvctl.metrics", "MAE and MSE as the paper's tables define them"),
     # studies
+    ("auvctl.startup", "the start-up blend off the path"),
     ("auvctl.spec", "the one run specification"),
     ("auvctl.ilc", "serial iterative learning over trials"),
     ("auvctl.frequency", "ILC design and convergence certificate"),

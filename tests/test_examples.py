@@ -58,3 +58,31 @@ def test_diarc_evidence_quick(tmp_path):
     # the fixed-model law lags by metres without its adaptation (README, "Results")
     assert rows["diarc, adaptation off"] > 2 * rows["diarc (paper gains)"]
     assert "3. Same Monte Carlo with k2 = k3 = 3" in p.stdout
+
+
+def test_larc_learning_smoke(tmp_path):
+    p = run("larc_learning.py", "--iterations", "1", "--duration", "150", "--out",
+            str(tmp_path / "l"), cwd=tmp_path)
+    assert p.returncode == 0, p.stderr
+    doc = json.loads((tmp_path / "l" / "learning.json").read_text())
+    assert doc, "no case in learning.json"
+
+
+def test_larc_nonrepeating_smoke(tmp_path):
+    p = run("larc_nonrepeating.py", "--iterations", "1", "--duration", "150", "--out",
+            str(tmp_path / "n"), cwd=tmp_path)
+    assert p.returncode == 0, p.stderr
+    doc = json.loads((tmp_path / "n" / "nonrepeating.json").read_text())
+    assert set(doc) == {"helical-d1", "combined-d2", "own-path, d1", "own-path, own current"}
+    rows = doc["helical-d1"]
+    assert rows["repeating"][1] < rows["repeating"][0]      # learning helps when it repeats
+    assert all(len(v) == 2 for v in rows.values())
+
+
+def test_ilc_convergence_analysis_quick(tmp_path):
+    script = Path(__file__).resolve().parents[1] / "analysis" / "ilc_convergence.py"
+    p = subprocess.run([sys.executable, str(script), "--quick", "--out", str(tmp_path / "a")],
+                       capture_output=True, text=True, cwd=tmp_path, timeout=600)
+    assert p.returncode == 0, p.stderr
+    cert = json.loads((tmp_path / "a" / "certificate.json").read_text())["certificate"]
+    assert cert["holds"] is True and 0 < cert["sup"] < 1
