@@ -43,16 +43,65 @@ def errors_in_units(errors: np.ndarray) -> np.ndarray:
     return out
 
 
+class RunningMetrics:
+    """The metrics of :func:`compute`, accumulated block by block in bounded memory.
+
+    Each :meth:`add` reduces one block of samples (e.g. one simulator chunk at full rate) with
+    the same numpy reductions :func:`compute` uses on a whole run (pairwise sums per axis of
+    |e| and e²); the per-block sums are carried in Neumaier-compensated running totals, so the
+    result does not drift with the number of blocks. One block gives exactly :func:`compute`'s
+    numbers (``compute`` is this class on one block); many blocks agree with one to rounding
+    (≈ 1e-16 relative).
+
+    Parameters
+    ----------
+    t_start : float
+        Samples with t ≥ t_start (less 1e-9 s of rounding slack) count.
+    """
+
+    def __init__(self, t_start: float = T_START) -> None:
+        self.t_start = float(t_start)
+        self.count = 0
+        self.t_last: float | None = None
+        # running sums of |e| and e² per axis, each with its Neumaier compensation term
+        self._sum = np.zeros((2, len(AXES)))
+        self._comp = np.zeros((2, len(AXES)))
+
+    def add(self, t: np.ndarray, errors: np.ndarray) -> RunningMetrics:
+        """Add a block: sample times ``t`` (m,) and raw errors (m, 5) in m and rad."""
+        t = np.asarray(t, dtype=float)
+        if t.size:
+            self.t_last = float(t[-1])
+        mask = t >= self.t_start - 1e-9
+        if not mask.any():
+            return self
+        # angles wrapped to degrees; rows are axes so each sum is one contiguous reduction
+        e = np.ascontiguousarray(errors_in_units(np.asarray(errors)[mask]).T)
+        block = np.stack([np.add.reduce(np.abs(e), axis=1), np.add.reduce(e ** 2, axis=1)])
+        s = self._sum + block                       # Neumaier (improved Kahan) summation
+        big = np.abs(self._sum) >= np.abs(block)
+        self._comp += np.where(big, (self._sum - s) + block, (block - s) + self._sum)
+        self._sum = s
+        self.count += int(mask.sum())
+        return self
+
+    def result(self) -> Metrics:
+        """MAE and MSE per axis (mean over the counted samples) and their totals (sums)."""
+        if not self.count:
+            raise ValueError(f"no samples with t >= {self.t_start} s (the run ends at "
+                             f"{self.t_last or 0:.2f} s); metrics need a longer duration "
+                             "or a smaller t_start")
+        total = self._sum + self._comp
+        mae = {a: float(total[0, i]) / self.count for i, a in enumerate(AXES)}
+        mse = {a: float(total[1, i]) / self.count for i, a in enumerate(AXES)}
+        return Metrics(mae=mae, mse=mse, total_mae=float(sum(mae.values())),
+                       total_mse=float(sum(mse.values())), t_start=self.t_start)
+
+
 def compute(t: np.ndarray, errors: np.ndarray, t_start: float = T_START) -> Metrics:
-    """Metrics from sample times ``t`` (n,) and raw errors (n, 5) in m and rad."""
-    t = np.asarray(t, dtype=float)
-    mask = t >= t_start - 1e-9
-    if not np.any(mask):
-        raise ValueError(f"no samples with t >= {t_start} s (the run ends at "
-                         f"{t[-1] if t.size else 0:.2f} s); metrics need a longer duration "
-                         "or a smaller t_start")
-    e = errors_in_units(errors)[mask]
-    mae = {a: float(np.mean(np.abs(e[:, i]))) for i, a in enumerate(AXES)}
-    mse = {a: float(np.mean(e[:, i] ** 2)) for i, a in enumerate(AXES)}
-    return Metrics(mae=mae, mse=mse, total_mae=float(sum(mae.values())),
-                   total_mse=float(sum(mse.values())), t_start=t_start)
+    """Metrics from sample times ``t`` (n,) and raw errors (n, 5) in m and rad.
+
+    The same numbers as ``np.mean`` over the samples with t ≥ t_start; :class:`RunningMetrics`
+    on one block.
+    """
+    return RunningMetrics(t_start).add(t, errors).result()

@@ -145,23 +145,32 @@ class Trajectory:
         (ψ_d is undefined where the horizontal speed vanishes). :class:`auvctl.Scenario` calls
         it once per trajectory (``Scenario.replace`` keeping the trajectory does not re-check).
         """
-        ts = np.arange(0.0, self.duration, dt)
-        pos = self.position(ts)
-        vel = self.velocity(ts)
-        if not np.all(np.isfinite(pos)) or not np.all(np.isfinite(vel)):
-            k = int(np.argmax(~np.all(np.isfinite(np.hstack([pos, vel])), axis=1)))
-            raise ValueError(f"trajectory {self.name!r} is not finite at t = {ts[k]:.2f} s")
-        horiz = np.hypot(vel[:, 0], vel[:, 1])
-        k = int(np.argmin(horiz))
-        if horiz[k] < min_speed:
-            raise ValueError(f"trajectory {self.name!r}: horizontal speed {horiz[k]:.3g} m/s at "
-                             f"t = {ts[k]:.2f} s is below {min_speed} m/s, so ψ_d is undefined; "
-                             "the path must keep moving horizontally")
-        pitch = np.degrees(np.abs(np.arctan2(-vel[:, 2], horiz)))
-        k = int(np.argmax(pitch))
-        if pitch[k] > max_pitch_deg:
-            raise ValueError(f"trajectory {self.name!r} needs |θ_d| = {pitch[k]:.1f}° at "
-                             f"t = {ts[k]:.2f} s, beyond the ±{max_pitch_deg:.0f}° of Assumption 1")
+        # sampled in blocks, so the check's memory does not grow with the horizon
+        n = int(np.ceil(self.duration / dt))          # len(np.arange(0.0, duration, dt))
+        worst_h, worst_p = (np.inf, 0.0), (-np.inf, 0.0)
+        for a in range(0, n, 100_000):
+            ts = np.arange(a, min(a + 100_000, n)) * dt
+            pos = self.position(ts)
+            vel = self.velocity(ts)
+            if not np.all(np.isfinite(pos)) or not np.all(np.isfinite(vel)):
+                k = int(np.argmax(~np.all(np.isfinite(np.hstack([pos, vel])), axis=1)))
+                raise ValueError(f"trajectory {self.name!r} is not finite at t = {ts[k]:.2f} s")
+            horiz = np.hypot(vel[:, 0], vel[:, 1])
+            k = int(np.argmin(horiz))
+            if horiz[k] < worst_h[0]:
+                worst_h = (horiz[k], ts[k])
+            pitch = np.degrees(np.abs(np.arctan2(-vel[:, 2], horiz)))
+            k = int(np.argmax(pitch))
+            if pitch[k] > worst_p[0]:
+                worst_p = (pitch[k], ts[k])
+        if worst_h[0] < min_speed:
+            raise ValueError(f"trajectory {self.name!r}: horizontal speed {worst_h[0]:.3g} m/s "
+                             f"at t = {worst_h[1]:.2f} s is below {min_speed} m/s, so ψ_d is "
+                             "undefined; the path must keep moving horizontally")
+        if worst_p[0] > max_pitch_deg:
+            raise ValueError(f"trajectory {self.name!r} needs |θ_d| = {worst_p[0]:.1f}° at "
+                             f"t = {worst_p[1]:.2f} s, beyond the ±{max_pitch_deg:.0f}° of "
+                             "Assumption 1")
 
 
 def _combined(t):

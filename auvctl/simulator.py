@@ -29,7 +29,7 @@ from . import model
 from .compiled import BufferedFunction, compile_loop, cse_function
 from .controllers.base import LawContext
 from .guidance import kinematics_law
-from .metrics import T_START, Metrics, compute
+from .metrics import T_START, Metrics, RunningMetrics
 from .params import FIELDS, N_THETA, THETA_SLICES, ParamSymbols, lumped
 from .scenarios import Scenario
 
@@ -54,6 +54,11 @@ class SimulationError(RuntimeError):
 class SimResult:
     """One trial of one controller on one scenario.
 
+    The time series hold the stored samples: every sample (n = ``scenario.n_steps``) at
+    ``info["log_every"]`` = 1, else samples 0, k, 2k, … (k = ``info["log_every"]``, n =
+    ceil(n_steps / k)). ``metrics``, ``violations`` and :meth:`saturation_fraction` (with the
+    scenario's limits) are computed over every sample whatever the stored rate.
+
     Attributes
     ----------
     t : (n,) sample times, s
@@ -62,10 +67,14 @@ class SimResult:
     errors : (n, 5) [x_e, y_e, z_e (m), θ_e, ψ_e (rad)] against the original reference
     nu_d : (n, 3) kinematics-law output [u_d, q_d, r_d]
     internals : dict of (n, k) controller internals (e.g. θ̂_i, d̂_c for DIARC)
-    metrics : Metrics (t ≥ 100 s, or the scenario's t_start)
+    metrics : Metrics (t ≥ 100 s, or the scenario's t_start), or None for a shorter run
     violations : dict per bound: count of samples and first time (s), or None
     scenario : Scenario
         The scenario the trial ran on (``scenario.to_dict()`` when written to a file).
+    info : dict
+        ``path``, ``build_s``, ``run_s``, ``controller``, ``compile``, ``log_every``,
+        ``n_steps``, ``saturation_fraction`` and, when the stored rate was chosen
+        automatically, ``notes``.
     """
 
     controller: str
@@ -94,11 +103,15 @@ class SimResult:
         return plots.plot_result(self, kind, **kw)
 
     def saturation_fraction(self, limits=None) -> list:
-        """Fraction of samples at which each input sits on a limit (default: the scenario's)."""
+        """Fraction of samples at which each input sits on a limit (default: the scenario's).
+
+        With the scenario's limits the fraction is over every sample (counted during the
+        run); with other ``limits`` it is over the stored samples.
+        """
+        if limits is None and "saturation_fraction" in self.info:
+            return list(self.info["saturation_fraction"])
         tm = (limits or self.scenario.limits).tau_max
-        return [float(np.mean((self.tau[:, 0] <= 0) | (self.tau[:, 0] >= tm[0]))),
-                float(np.mean(np.abs(self.tau[:, 1]) >= tm[1])),
-                float(np.mean(np.abs(self.tau[:, 2]) >= tm[2]))]
+        return [float(np.mean(mask)) for mask in _saturation_masks(self.tau, tm)]
 
 
 def world_layout(n_phase: int) -> dict:
@@ -255,60 +268,108 @@ class Loop:
             self._chunks[n] = build_chunk(self.step, n)
         return self._chunks[n]
 
-    def run(self, scenario: Scenario, ilc: np.ndarray | None = None, progress=None):
-        """Integrate the whole horizon; returns (t, log) with log of shape (n, n_log)."""
+    def run(self, scenario: Scenario, ilc: np.ndarray | None = None, progress=None,
+            log_every: int = 1, on_chunk=None):
+        """Integrate the whole horizon; returns the stored ``(t, log)``.
+
+        Parameters
+        ----------
+        scenario : Scenario
+        ilc : (n, 9) array, optional
+            Held per-sample ILC inputs; zeros when omitted (no (n, 9) array is allocated).
+        progress : callable(done, total), optional
+            Called after each chunk.
+        log_every : int
+            Store sample j when j % log_every == 0 (sample 0 always, the last only if it
+            falls on the grid): ``log`` has ``ceil(n / log_every)`` rows, equal bit for bit
+            to rows ``0, log_every, 2 log_every, …`` of the full-rate run.
+        on_chunk : callable(t_block, log_block), optional
+            Called after each chunk with every sample of it, full rate: (m,) times and the
+            (m, n_log) log block. The arrays are reused for the next chunk: reduce them,
+            do not keep them.
+
+        Returns
+        -------
+        t : (n_stored,) array
+        log : (n_stored, n_log) array
+
+        Notes
+        -----
+        Every sample is checked for non-finite values (the run stops at the first one with
+        :class:`SimulationError`). Memory: the stored series plus O(``CHUNK``) buffers, so
+        with ``log_every`` > 1 it does not grow with the horizon beyond the stored rows.
+        """
+        if isinstance(log_every, bool) or not isinstance(log_every, (int, np.integer)) \
+                or log_every < 1:
+            raise ValueError(f"log_every must be a positive integer, got {log_every!r}")
+        every = int(log_every)
         n = scenario.n_steps
         dt = scenario.dt
-        if ilc is None:
-            ilc = np.zeros((n, N_ILC))
-        ilc = np.ascontiguousarray(ilc, dtype=float)
-        if ilc.shape != (n, N_ILC):
-            raise ValueError(f"ilc input must have shape ({n}, {N_ILC}), got {ilc.shape}")
+        if ilc is not None:
+            ilc = np.ascontiguousarray(ilc, dtype=float)
+            if ilc.shape != (n, N_ILC):
+                raise ValueError(f"ilc input must have shape ({n}, {N_ILC}), got {ilc.shape}")
         world = np.ascontiguousarray(world_vector(scenario), dtype=float)
         z = np.concatenate([np.asarray(scenario.x0), np.zeros(3),
                             self.law.initial_state(scenario.belief)])
-        t = np.arange(n) * dt
         n_log = self.step.size1_out(1)
-        log = np.empty((n, n_log))
+        t_out = np.arange(0, n, every) * dt        # = (arange(n) * dt)[::every], bit for bit
+        log = np.empty((len(t_out), n_log))
+        full = every == 1
         # Buffers bind numpy memory to the chunk's inputs and outputs: the (n_log × m) log
-        # block in column-major order is exactly rows k..k+m of the row-major (n, n_log) log,
-        # so results land in place; ilc rows likewise. One set per run (thread-safe).
+        # block in column-major order is exactly m rows of a row-major (·, n_log) array, so at
+        # full rate results land in place in ``log``; decimated, they land in one chunk
+        # buffer whose every-th rows are copied out. One set per run (thread-safe).
         calls: dict[int, BufferedFunction] = {}
         z_end = np.empty_like(z)
+        buf = None if full else np.empty((CHUNK, n_log))
+        t_buf = np.empty(CHUNK)
+        zero_ilc = np.zeros((CHUNK, N_ILC)) if ilc is None else None
+        last_row = None                            # last sample of the previous chunk
         pad = None
         k = 0
         while k < n:
             m = min(CHUNK, n - k)
+            t_blk = t_buf[:m]
+            t_blk[:] = (k + np.arange(m)) * dt     # = (arange(n) * dt)[k:k + m], bit for bit
+            ilc_blk = zero_ilc[:m] if ilc is None else ilc[k:k + m]
+            out = log[k:k + m] if full else buf[:m]
             if self._compiled is not None:
                 if 0 not in calls:
                     calls[0] = BufferedFunction(self._compiled)
                 if m == CHUNK:
-                    calls[0]((z, t[k:k + m], ilc[k:k + m], world), (z_end, log[k:k + m]))
+                    calls[0]((z, t_blk, ilc_blk, world), (z_end, out))
                 else:                      # padded last chunk (see class notes)
                     if pad is None:
                         pad = (np.empty(CHUNK), np.zeros((CHUNK, N_ILC)), np.empty((CHUNK, n_log)))
                     t_pad, ilc_pad, log_pad = pad
                     t_pad[:] = (k + np.arange(CHUNK)) * dt
-                    t_pad[:m] = t[k:k + m]
-                    ilc_pad[:m] = ilc[k:k + m]
+                    ilc_pad[:m] = ilc_blk
                     calls[0]((z, t_pad, ilc_pad, world), (z_end, log_pad))
-                    log[k:k + m] = log_pad[:m]
+                    out[:] = log_pad[:m]
             else:
                 if m not in calls:
                     calls[m] = BufferedFunction(self.chunk(m))
-                calls[m]((z, t[k:k + m], ilc[k:k + m], world), (z_end, log[k:k + m]))
-            block = log[k:k + m]
+                calls[m]((z, t_blk, ilc_blk, world), (z_end, out))
+            block = out
             z, z_end = z_end, z
             bad = ~np.isfinite(block).all(axis=1)
             # after a padded chunk z is past the horizon: only the kept samples are checked
             z_checked = m == CHUNK or self._compiled is None
             if bad.any() or (z_checked and not np.isfinite(z).all()):
                 j = int(np.argmax(bad)) if bad.any() else m - 1
-                _raise_nonfinite(t[k + j], log[max(k + j - 1, 0)])
+                prev = block[j - 1] if j > 0 else (last_row if last_row is not None else block[0])
+                _raise_nonfinite(t_blk[j], prev)
+            if not full:                   # global sample k + i stored when it is on the grid
+                first = (-k) % every
+                log[(k + first) // every:(k + m + every - 1) // every] = block[first::every]
+            if on_chunk is not None:
+                on_chunk(t_blk, block)
+            last_row = block[m - 1].copy()
             k += m
             if progress is not None:
                 progress(k, n)
-        return t, log
+        return t_out, log
 
 
 _LOOPS: dict = {}
@@ -334,9 +395,9 @@ def _raise_nonfinite(t: float, last_log: np.ndarray) -> None:
         "beyond the input limits")
 
 
-def violations(t: np.ndarray, state: np.ndarray, limits) -> dict:
-    """Samples beyond the pitch bound (Assumption 1) and velocity bounds (Assumption 3)."""
-    checks = {
+def _violation_masks(state: np.ndarray, limits) -> dict:
+    """Per bound, the samples beyond it: pitch (Assumption 1), velocities (Assumption 3)."""
+    return {
         "pitch": np.abs(np.degrees(state[:, 3])) > limits.pitch_max_deg,
         "u": (state[:, 5] < 0) | (state[:, 5] > limits.u_max),
         "v": np.abs(state[:, 6]) > limits.vw_max,
@@ -344,16 +405,75 @@ def violations(t: np.ndarray, state: np.ndarray, limits) -> dict:
         "q": np.abs(state[:, 8]) > limits.qr_max,
         "r": np.abs(state[:, 9]) > limits.qr_max,
     }
-    out = {}
-    for name, mask in checks.items():
-        count = int(mask.sum())
-        out[name] = {"count": count, "first_t": float(t[np.argmax(mask)]) if count else None}
-    return out
+
+
+def _saturation_masks(tau: np.ndarray, tau_max) -> list:
+    """Per input, the samples on a limit (Assumption 2; τ1 also at 0, thrust cannot reverse)."""
+    return [(tau[:, 0] <= 0) | (tau[:, 0] >= tau_max[0]), np.abs(tau[:, 1]) >= tau_max[1],
+            np.abs(tau[:, 2]) >= tau_max[2]]
+
+
+def violations(t: np.ndarray, state: np.ndarray, limits) -> dict:
+    """Samples beyond the pitch bound (Assumption 1) and velocity bounds (Assumption 3)."""
+    return RunningTally(limits).add(t, state).violations()
+
+
+class RunningTally:
+    """Bound violations and input saturation counted block by block over every sample.
+
+    The same counts and first times as :func:`violations` on the whole run, in O(1) memory.
+
+    Parameters
+    ----------
+    limits : Limits
+        Pitch and velocity bounds (Assumptions 1, 3) and input limits (Assumption 2).
+    """
+
+    def __init__(self, limits) -> None:
+        self.limits = limits
+        self.n = 0
+        self.count = dict.fromkeys(_violation_masks(np.zeros((0, 10)), limits), 0)
+        self.first_t: dict = dict.fromkeys(self.count)
+        self.saturated = [0, 0, 0]
+
+    def add(self, t: np.ndarray, state: np.ndarray, tau: np.ndarray | None = None) -> RunningTally:
+        """Add a block: times (m,), states (m, 10) and, optionally, applied inputs (m, 3)."""
+        for name, mask in _violation_masks(state, self.limits).items():
+            c = int(mask.sum())
+            if c and self.first_t[name] is None:
+                self.first_t[name] = float(t[np.argmax(mask)])
+            self.count[name] += c
+        if tau is not None:
+            for i, mask in enumerate(_saturation_masks(tau, self.limits.tau_max)):
+                self.saturated[i] += int(mask.sum())
+        self.n += len(t)
+        return self
+
+    def violations(self) -> dict:
+        """Per bound: ``{"count": samples beyond it, "first_t": first such time (s) or None}``."""
+        return {name: {"count": c, "first_t": self.first_t[name]} for name, c in self.count.items()}
+
+    def saturation_fraction(self) -> list:
+        """Fraction of the samples with each input on a limit (needs ``tau`` in :meth:`add`)."""
+        return [c / self.n for c in self.saturated]
+
+
+MAX_STORED_SAMPLES = 1_000_000     # log_every=None: store at most this many samples
+
+
+def auto_log_every(n_steps: int, max_stored: int = MAX_STORED_SAMPLES) -> int:
+    """The smallest ``log_every`` that stores at most ``max_stored`` of ``n_steps`` samples.
+
+    1 (every sample) up to ``max_stored`` steps, so every paper-length run is kept at full
+    rate; beyond it ``ceil(n_steps / max_stored)``.
+    """
+    return max(1, -(-n_steps // max_stored))
 
 
 def simulate(scenario: Scenario, controller="ismc", ilc: np.ndarray | None = None,
              strict: bool = False, progress=None, iteration: int = 0,
-             t_start: float = T_START, path: str = "auto") -> SimResult:
+             t_start: float = T_START, path: str = "auto",
+             log_every: int | None = 1) -> SimResult:
     """Run one trial of ``controller`` on ``scenario``.
 
     Parameters
@@ -365,7 +485,7 @@ def simulate(scenario: Scenario, controller="ismc", ilc: np.ndarray | None = Non
         Held per-sample ILC inputs [η_ILC, η̇_ILC, η̈_ILC] in {F}; zeros when omitted.
     strict : bool
         Raise :class:`SimulationError` on a pitch or velocity bound violation instead of
-        recording it.
+        recording it (after the run, with the count over every sample).
     progress : callable(done, total), optional
         Called after each chunk.
     path : {"auto", "compiled", "vm"}
@@ -373,6 +493,16 @@ def simulate(scenario: Scenario, controller="ismc", ilc: np.ndarray | None = Non
         works and falls back to CasADi's VM with a warning otherwise; ``"compiled"`` raises
         if compiling fails; ``"vm"`` never compiles. ``info["path"]`` records the path taken
         and ``info["compile"]`` the compiler, flags, library and compile time.
+    log_every : int or None
+        Rate of the stored time series: sample j (t = j dt) is kept when
+        j % log_every == 0, so sample 0 always, the last one only if it falls on that grid;
+        the stored rows equal the full-rate run's rows bit for bit. 1 (default) keeps every
+        sample. ``None``: every sample up to :data:`MAX_STORED_SAMPLES` steps, else the
+        smallest rate that stores at most that many (:func:`auto_log_every`; then
+        ``info["notes"]`` says so). Whatever the rate, the metrics, the violations, the
+        saturation fractions and the non-finite stop use every sample (computed chunk by
+        chunk while the run goes), so memory is the stored series plus O(``CHUNK``).
+        ``info["log_every"]`` records the rate used.
 
     Returns
     -------
@@ -382,25 +512,46 @@ def simulate(scenario: Scenario, controller="ismc", ilc: np.ndarray | None = Non
         raise ValueError(f"path must be one of {PATHS}, got {path!r}")
     if not isinstance(scenario, Scenario):
         raise ValueError(f"scenario must be a Scenario, got {type(scenario).__name__}")
+    n = scenario.n_steps
+    notes = []
+    if log_every is None:
+        log_every = auto_log_every(n, MAX_STORED_SAMPLES)
+        if log_every > 1:
+            notes.append(f"{n} steps: the time series is stored every {log_every} samples "
+                         f"({log_every * scenario.dt:g} s) to keep at most "
+                         f"{MAX_STORED_SAMPLES} samples; metrics and bound checks use every "
+                         "sample")
+    elif isinstance(log_every, bool) or not isinstance(log_every, (int, np.integer)) \
+            or log_every < 1:
+        raise ValueError(f"log_every must be a positive integer or None, got {log_every!r}")
     law = ctrl_mod.make(controller)
     t0 = time.perf_counter()
     loop = _loop_for(scenario, law, path)
     t_built = time.perf_counter()
-    t, log = loop.run(scenario, ilc, progress)
+    running = RunningMetrics(t_start)
+    tally = RunningTally(scenario.limits)
+
+    def on_chunk(t_blk, block):                # every sample, while the run goes
+        running.add(t_blk, block[:, LOG_ERR])
+        tally.add(t_blk, block[:, LOG_STATE], block[:, LOG_TAU])
+
+    t, log = loop.run(scenario, ilc, progress, log_every=int(log_every), on_chunk=on_chunk)
     wall = time.perf_counter() - t_built
-    state = log[:, LOG_STATE]
-    viol = violations(t, state, scenario.limits)
+    viol = tally.violations()
     if strict:
         for name, v in viol.items():
             if v["count"]:
                 raise SimulationError(f"bound on {name} violated first at t = {v['first_t']:.2f} s "
                                       f"({v['count']} samples); strict mode stops the run")
-    errors = log[:, LOG_ERR]
-    metrics = compute(t, errors, t_start) if t[-1] >= t_start else None
+    metrics = running.result() if (n - 1) * scenario.dt >= t_start else None
+    info = {"path": loop.path, "build_s": t_built - t0, "run_s": wall,
+            "controller": law.to_dict(), "compile": dict(loop.compile_info),
+            "log_every": int(log_every), "n_steps": n,
+            "saturation_fraction": tally.saturation_fraction()}
+    if notes:
+        info["notes"] = notes
     return SimResult(
-        controller=law.name, scenario=scenario, t=t, state=state, tau=log[:, LOG_TAU],
-        errors=errors, nu_d=log[:, LOG_NU_D], internals=law.unpack(log[:, LOG_INTERNALS]),
-        metrics=metrics,
-        violations=viol, iteration=iteration,
-        info={"path": loop.path, "build_s": t_built - t0, "run_s": wall,
-              "controller": law.to_dict(), "compile": dict(loop.compile_info)})
+        controller=law.name, scenario=scenario, t=t, state=log[:, LOG_STATE],
+        tau=log[:, LOG_TAU], errors=log[:, LOG_ERR], nu_d=log[:, LOG_NU_D],
+        internals=law.unpack(log[:, LOG_INTERNALS]), metrics=metrics,
+        violations=viol, iteration=iteration, info=info)

@@ -51,8 +51,16 @@ RESERVED_CONTROLLERS: dict = {}
 LEARNING = {"larc": "serial ILC over trials on the base law (the paper's LARC on DIARC)"}
 BASES = ("diarc", "ismc")
 CONTROLLERS = tuple(sorted(ctrl_mod.REGISTRY)) + tuple(sorted(LEARNING))
-MAX_STEPS = 10_000_000        # 1e5 s at 0.01 s: beyond this the logs alone exceed several GB
-MAX_DURATION = 100_000.0      # s
+# Caps of the horizon. Memory no longer grows with it (metrics and bound checks run over
+# every sample while the run goes, and by default at most MAX_STORED_SAMPLES samples are
+# stored, auvctl.simulator), so the cap is one of time: 1e8 steps of DIARC is ~2 min per
+# controller compiled (~1.2 µs/step measured) and ~45 min on CasADi's VM (~26 µs/step); 1e6 s
+# (11.6 days) covers a week-long mission at dt = 0.01 s. Learning (larc) keeps every
+# trial's full-rate series and the (n, 9) learned input (about 0.5 kB per step per trial),
+# so it keeps the old 1e7-step cap.
+MAX_STEPS = 100_000_000
+MAX_LEARNING_STEPS = 10_000_000
+MAX_DURATION = 1_000_000.0    # s
 GAIN_CLASSES = {"kinematics": KinematicsGains, "diarc": DIARCGains, "ismc": ISMCGains}
 USER_MODULE_PREFIX = "_auvctl_user_"   # sys.modules names of loaded user files
 _USER_MODULES = itertools.count()
@@ -236,10 +244,14 @@ class RunSpec:
         if self.duration > MAX_DURATION:
             raise FieldError("duration", self.duration, f"too long; allowed: up to "
                              f"{MAX_DURATION:g} s", "RunSpec")
-        if round(self.duration / self.dt) > MAX_STEPS:
+        learns = any(name in LEARNING for name in self.controller)
+        cap = MAX_LEARNING_STEPS if learns else MAX_STEPS
+        if round(self.duration / self.dt) > cap:
             raise FieldError("duration", self.duration, f"is {round(self.duration / self.dt)} "
-                             f"steps at dt = {self.dt:g} s; allowed: at most {MAX_STEPS} steps "
-                             "(use a larger dt or a shorter duration)", "RunSpec")
+                             f"steps at dt = {self.dt:g} s; allowed: at most {cap} steps"
+                             + (" with a learning controller (every trial is kept at full "
+                                "rate)" if learns else "")
+                             + " (use a larger dt or a shorter duration)", "RunSpec")
         seed = self.seed
         if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int)
                                  or not 0 <= seed < 2 ** 63):
@@ -292,6 +304,16 @@ class RunSpec:
         if self.ilc_init is not None and (not isinstance(self.ilc_init, str)
                                           or not self.ilc_init.strip()):
             raise FieldError("ilc_init", self.ilc_init, "must be a file name", "RunSpec")
+
+    @property
+    def log_every(self) -> int | None:
+        """``log_dt`` in samples, ``round(log_dt / dt)``, for ``simulate(log_every=...)``.
+
+        ``None`` when ``log_dt`` is omitted: :func:`auvctl.simulator.simulate` then stores
+        every sample up to :data:`auvctl.simulator.MAX_STORED_SAMPLES` steps and, beyond,
+        the smallest rate that keeps at most that many (noted in the result's info).
+        """
+        return None if self.log_dt is None else round(self.log_dt / self.dt)
 
     def learning(self) -> SerialILC:
         """The serial learning law of ``larc`` (:class:`auvctl.ilc.SerialILC`)."""

@@ -1,7 +1,7 @@
 """Speed and scale measurements of auvctl: not timed tests, numbers to report.
 
-Usage: ``python benchmarks/bench.py [--json] [--quick]`` (or ``auvctl bench`` from a source
-checkout).
+Usage: ``python benchmarks/bench.py [--json] [--quick] [--memory]`` (or ``auvctl bench``
+from a source checkout).
 
 What is measured, on the helical dive under Disturbance 1 (the paper's case 2):
 
@@ -12,6 +12,9 @@ What is measured, on the helical dive under Disturbance 1 (the paper's case 2):
 * Monte Carlo throughput (ISMC + DIARC per sample) on 1, 2 and all cores, and a 100-sample
   study with a cold compile cache;
 * peak RSS of a fresh interpreter doing one 1000-s run (``ru_maxrss``, interpreter included);
+* peak memory against simulated time (10³, 10⁴, 10⁵ s of DIARC at dt = 0.01 s, one fresh
+  interpreter each) at full rate and with the stored series decimated (``log_every``);
+  ``--memory`` runs only this;
 * a plain per-step numpy RK4 loop of the same plant (an independent transcription of
   Eqs. 1–2 below, not the library's model) under a simple PD-like law, as the
   "what it would cost without CasADi" reference.
@@ -353,6 +356,95 @@ def bench_rss(controller: str) -> dict:
     return res
 
 
+_MEM_CODE = """
+import json, resource, sys, time
+from auvctl.scenarios import Scenario
+from auvctl.simulator import simulate
+duration, every = float(sys.argv[1]), (None if sys.argv[2] == "auto" else int(sys.argv[2]))
+def vmhwm():
+    try:
+        for line in open("/proc/self/status"):
+            if line.startswith("VmHWM:"):
+                return int(line.split()[1])
+    except OSError:
+        return None
+sc = Scenario.paper("helical", 1, duration=duration)
+simulate(Scenario.paper("helical", 1, duration=1.0), sys.argv[3])    # load the compiled loop
+build_hwm, run_hwm = vmhwm(), None
+try:                     # Linux: reset the peak, so the run's own peak is measured apart
+    with open("/proc/self/clear_refs", "w") as f:
+        f.write("5")
+except OSError:
+    pass
+else:
+    run_hwm = True
+t0 = time.perf_counter()
+r = simulate(sc, sys.argv[3], log_every=every)
+wall = time.perf_counter() - t0
+assert r.info["path"] == "compiled", r.info["path"]
+hwm = vmhwm()
+if run_hwm:
+    run_hwm, hwm = hwm, max(hwm, build_hwm)
+stored = sum(a.nbytes for a in (r.t, r.state, r.tau, r.errors, r.nu_d, *r.internals.values()))
+print(json.dumps({"ru_maxrss": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss, "vmhwm": hwm,
+                  "build_vmhwm": build_hwm, "run_vmhwm": run_hwm or None,
+                  "wall_s": wall, "steps": sc.n_steps, "log_every": r.info["log_every"],
+                  "stored_samples": len(r.t), "stored_mb": stored / 2**20,
+                  "total_mae": r.metrics.total_mae}))
+"""
+# (simulated time s, log_every): full rate where it fits, then bounded to ~1e5 stored samples,
+# and the default of a RunSpec without log_dt ("auto": at most 1e6 stored samples)
+MEMORY_CASES = ((1e3, 1), (1e4, 1), (1e4, 10), (1e5, 100), (1e5, "auto"))
+MEMORY_CASES_QUICK = ((1e3, 1), (1e4, 1), (1e4, 10))
+
+
+def bench_memory(controller: str = "diarc", quick: bool = False) -> list:
+    """Peak memory against simulated time: one run per fresh interpreter (warm cache).
+
+    dt = 0.01 s on the helical dive under Disturbance 1; ``log_every`` as in
+    :data:`MEMORY_CASES`. Each row: simulated time, steps, stored samples and their size, the
+    subprocess's ``ru_maxrss`` and ``VmHWM`` (MB; see :func:`bench_rss` for why VmHWM is the
+    one to read on Linux), apart the peak up to the built Scenario (imports, compiled loop,
+    ``Scenario.paper``, whose trajectory check samples the path at 0.1 s) and the peak of
+    ``simulate`` alone (Linux: peak reset through ``/proc/self/clear_refs``; it counts the
+    resident interpreter and libraries too), the run's wall time and its total MAE (the same
+    at every ``log_every``: metrics use every sample).
+    """
+    rows = []
+    div = 2**20 if sys.platform == "darwin" else 1024.0
+    for duration, every in (MEMORY_CASES_QUICK if quick else MEMORY_CASES):
+        out = subprocess.run([sys.executable, "-c", _MEM_CODE, str(duration), str(every),
+                              controller], check=True, capture_output=True, text=True).stdout
+        rec = json.loads(out.strip().splitlines()[-1])
+        rows.append({"controller": controller, "simulated_s": duration,
+                     "log_every_asked": every, **{k: rec[k] for k in (
+                         "steps", "log_every", "stored_samples", "stored_mb", "wall_s",
+                         "total_mae")},
+                     "ru_maxrss_mb": rec["ru_maxrss"] / div,
+                     **{f"{k}_mb": rec[k] / 1024.0 if rec[k] is not None else None
+                        for k in ("vmhwm", "build_vmhwm", "run_vmhwm")}})
+    return rows
+
+
+def format_memory(rows: list) -> list:
+    lines = [f"peak memory against simulated time ({rows[0]['controller']}, dt = 0.01 s, one "
+             "run per fresh interpreter):",
+             f"  {'sim. time':>10} {'steps':>11} {'log_every':>9} {'stored':>9} "
+             f"{'stored MB':>9} {'peak MB':>8} {'build MB':>8} {'run MB':>7} {'maxrss':>7} "
+             f"{'wall':>6} {'total MAE':>9}"]
+    nan = math.nan
+    for r in rows:
+        every = f"{r['log_every']}" + (" auto" if r["log_every_asked"] == "auto" else "")
+        lines.append(f"  {r['simulated_s']:>9.0f}s {r['steps']:>11,d} {every:>9} "
+                     f"{r['stored_samples']:>9,d} {r['stored_mb']:>9.1f} "
+                     f"{(r['vmhwm_mb'] or nan):>8.0f} {(r['build_vmhwm_mb'] or nan):>8.0f} "
+                     f"{(r['run_vmhwm_mb'] or nan):>7.0f} {r['ru_maxrss_mb']:>7.0f} "
+                     f"{r['wall_s']:>5.1f}s {r['total_mae']:>9.6f}")
+    lines.append("  peak = VmHWM of the whole process; build = up to the built Scenario; run = "
+                 "simulate alone (peak reset before it); maxrss = ru_maxrss")
+    return lines
+
+
 # --------------------------------------------------------------------------- driver
 
 def _cores() -> int:
@@ -399,6 +491,8 @@ def run_bench(quick: bool = False, log=None) -> dict:
         report["numpy_reference"] = npy
         say("peak RSS")
         report["peak_rss_mb"] = {c: bench_rss(c) for c in ("none", "ismc", "diarc")}
+        say("peak memory against simulated time")
+        report["memory_vs_time"] = bench_memory("diarc", quick)
         counts = sorted({1, min(2, cores), cores})
         say(f"Monte Carlo throughput on {counts} workers")
         mc = bench_mc(4 if quick else 24, counts)
@@ -461,6 +555,8 @@ def format_report(r: dict) -> str:
     lines.append("peak RSS (ru_maxrss / VmHWM): " + ", ".join(
         f"{k if k != 'none' else 'interpreter+imports'} {v['ru_maxrss_mb']:.0f}/"
         f"{(v['vmhwm_mb'] or math.nan):.0f} MB" for k, v in rss.items()))
+    if r.get("memory_vs_time"):
+        lines += format_memory(r["memory_vs_time"])
     for k, v in r["montecarlo"].items():
         if isinstance(v, dict):
             lines.append(f"Monte Carlo ISMC+DIARC, {k} worker(s): {v['runs']} samples in "
@@ -482,6 +578,12 @@ def format_report(r: dict) -> str:
 
 
 def _cli(args) -> int:
+    if args.memory:
+        with tempfile.TemporaryDirectory(prefix="auvctl-bench-") as tmp, \
+                _env(AUVCTL_CACHE_DIR=Path(tmp) / "cache"):
+            rows = bench_memory("diarc", args.quick)
+        print(json.dumps(rows) if args.json else "\n".join(format_memory(rows)))
+        return 0
     try:
         report = run_bench(quick=args.quick, log=lambda m: print(f"bench: {m}", file=sys.stderr))
     except Exception as exc:
@@ -503,6 +605,8 @@ def main(argv=None) -> int:
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     parser.add_argument("--quick", action="store_true",
                         help="fewer repeats, VM timed on 100 s, no 100-sample study (≈ 1 min)")
+    parser.add_argument("--memory", action="store_true",
+                        help="only the peak memory against simulated time (1e3-1e5 s)")
     return _cli(parser.parse_args(sys.argv[1:] if argv is None else argv))
 
 

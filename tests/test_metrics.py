@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from auvctl.metrics import AXES, compute, wrap_deg
+from auvctl.metrics import AXES, RunningMetrics, compute, wrap_deg
 
 
 def test_mae_mse_hand_example():
@@ -37,3 +37,62 @@ def test_angles_wrapped_to_half_open_interval():
 def test_no_samples_after_start_is_an_error():
     with pytest.raises(ValueError, match="no samples with t >= 100"):
         compute(np.array([0.0, 50.0]), np.zeros((2, 5)))
+
+
+def _np_mean_metrics(t, e, t_start=100.0):
+    """The whole-array definition: np.mean over t >= t_start of |e| and e² (angles in deg)."""
+    m = t >= t_start - 1e-9
+    x = e[m].copy()
+    x[:, 3:5] = wrap_deg(np.degrees(x[:, 3:5]))
+    return ([float(np.mean(np.abs(x[:, i]))) for i in range(5)],
+            [float(np.mean(x[:, i] ** 2)) for i in range(5)])
+
+
+def _errors(n, seed=0):
+    rng = np.random.default_rng(seed)
+    e = rng.normal(size=(n, 5)) * [0.05, 0.3, 0.2, 0.02, 0.05]
+    e[:, 4] += 2 * np.pi * rng.integers(-2, 3, n)        # some angles need the wrap
+    return e
+
+
+def test_compute_is_np_mean_bit_for_bit():
+    t = np.arange(20_001) * 0.01
+    e = _errors(len(t))
+    mae, mse = _np_mean_metrics(t, e)
+    m = compute(t, e)
+    assert [m.mae[a] for a in AXES] == mae and [m.mse[a] for a in AXES] == mse
+
+
+@pytest.mark.parametrize("block", [1, 7, 1000, 4096])
+def test_running_metrics_in_blocks_match_the_whole_run(block):
+    """Block by block (as the simulator does per chunk) = whole-array metrics to 1e-12;
+    blocks before t_start add nothing."""
+    t = np.arange(23_457) * 0.01
+    e = _errors(len(t), seed=block)
+    r = RunningMetrics()
+    for k in range(0, len(t), block):
+        r.add(t[k:k + block], e[k:k + block])
+    got, want = r.result(), compute(t, e)
+    assert r.count == int(np.sum(t >= 100.0 - 1e-9)) == 13_457
+    for a in AXES:
+        assert got.mae[a] == pytest.approx(want.mae[a], abs=1e-12, rel=0)
+        assert got.mse[a] == pytest.approx(want.mse[a], abs=1e-12, rel=0)
+    assert got.total_mae == pytest.approx(want.total_mae, abs=1e-12, rel=0)
+    assert got.mae["psi"] > 1.0                              # degrees, wrapped
+
+
+def test_running_sums_are_compensated():
+    """Many blocks of 0.1 m: a plain running float sum drifts, the compensated one does not."""
+    r, plain = RunningMetrics(t_start=0.0), 0.0
+    e = np.full((1, 5), 0.1)
+    for k in range(100_000):
+        r.add(np.array([k * 0.01]), e)
+        plain += 0.1
+    assert r.result().mae["x"] == 0.1
+    assert plain / 100_000 != 0.1                            # what compensation buys
+
+
+def test_running_metrics_without_samples_is_an_error():
+    r = RunningMetrics().add(np.array([0.0, 50.0]), np.zeros((2, 5)))
+    with pytest.raises(ValueError, match="no samples with t >= 100.*ends at 50.00 s"):
+        r.result()

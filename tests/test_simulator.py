@@ -1,4 +1,5 @@
-"""Closed loop: saturation, the NaN stop, recorded violations, boundedness, determinism."""
+"""Closed loop: saturation, the NaN stop, recorded violations, boundedness, determinism,
+the stored rate (log_every) against full-rate metrics."""
 
 import casadi as ca
 import numpy as np
@@ -8,8 +9,16 @@ from hypothesis import strategies as st
 
 import auvctl
 from auvctl import Limits, Scenario, SimulationError, simulate
-from auvctl.metrics import errors_in_units
-from auvctl.simulator import saturate
+from auvctl.errors import FieldError
+from auvctl.metrics import compute, errors_in_units
+from auvctl.simulator import (
+    MAX_STORED_SAMPLES,
+    _saturation_masks,
+    auto_log_every,
+    saturate,
+    violations,
+)
+from auvctl.spec import RunSpec
 
 
 def short(traj="helical", dist=1, duration=20.0, **kw):
@@ -124,3 +133,104 @@ def test_saturation_property(tau_cmd, tau_max):
               and abs(tau_cmd[2]) <= tau_max[2])
     if inside:
         assert np.array_equal(out, np.array(tau_cmd))
+
+
+# --------------------------------------------------------------------- stored rate (log_every)
+
+def _same_series(a, b, every=1) -> bool:
+    """``a`` stores exactly rows 0, every, 2 every, … of the full-rate ``b``."""
+    return (np.array_equal(a.t, b.t[::every]) and np.array_equal(a.state, b.state[::every])
+            and np.array_equal(a.tau, b.tau[::every])
+            and np.array_equal(a.errors, b.errors[::every])
+            and np.array_equal(a.nu_d, b.nu_d[::every])
+            and a.internals.keys() == b.internals.keys()
+            and all(np.array_equal(a.internals[k], b.internals[k][::every])
+                    for k in a.internals))
+
+
+@pytest.mark.parametrize("path", ["auto", "vm"])
+def test_log_every_stores_every_kth_sample_and_keeps_full_rate_metrics(path):
+    """Decimated runs: the stored rows are the full run's, metrics/violations are unchanged."""
+    # 2537 steps: two full chunks and a partial one; tight rate bounds so violations occur
+    sc = short(duration=25.37, limits=Limits(qr_max=0.01, vw_max=0.05))
+    ref = simulate(sc, "diarc", path=path, t_start=5.0)
+    assert ref.info["log_every"] == 1 and len(ref.t) == sc.n_steps == 2537
+    assert ref.violations["r"]["count"] > 0
+    for every in (2, 7, 1000, 1500, 5000):
+        r = simulate(sc, "diarc", path=path, t_start=5.0, log_every=every)
+        assert r.info["log_every"] == every and r.info["n_steps"] == sc.n_steps
+        assert len(r.t) == -(-sc.n_steps // every)          # ceil: sample 0 always
+        assert r.t[0] == 0.0 and np.allclose(np.diff(r.t), every * sc.dt)
+        assert _same_series(r, ref, every)
+        assert r.metrics.to_dict() == ref.metrics.to_dict()      # bit for bit
+        assert r.violations == ref.violations
+        assert r.saturation_fraction() == ref.saturation_fraction()
+
+
+def test_full_rate_metrics_are_those_of_the_stored_series():
+    """At log_every=1 the chunk-by-chunk metrics, violations and saturation are the
+    whole-array definitions (metrics.compute, violations) on the stored series."""
+    sc = short(duration=130.0, limits=Limits(qr_max=0.02))
+    r = simulate(sc, "ismc")
+    want = compute(r.t, r.errors).to_dict()
+    got = r.metrics.to_dict()
+    for kind in ("mae", "mse"):
+        for axis in want[kind]:
+            assert got[kind][axis] == pytest.approx(want[kind][axis], abs=1e-12, rel=0)
+    assert got["total_mae"] == pytest.approx(want["total_mae"], abs=1e-12, rel=0)
+    assert r.violations == violations(r.t, r.state, sc.limits)
+    assert r.violations["r"]["count"] > 0
+    stored = [float(np.mean(m)) for m in _saturation_masks(r.tau, sc.limits.tau_max)]
+    assert r.saturation_fraction() == stored and max(stored) > 0
+    assert r.saturation_fraction(Limits(tau_max=(1e6, 1e6, 1e6))) == [0.0, 0.0, 0.0]
+
+
+@pytest.mark.parametrize("t_bad,when", [(1.0, "t = 1.01"), (9.995, "t = 9.99")])
+def test_nan_stop_checks_every_sample_when_decimated(t_bad, when):
+    """The non-finite stop reports the same time and last finite state whatever the stored
+    rate: inside a chunk, and on the last sample of one (state after the chunk non-finite)."""
+    def bad(t, nu, params):
+        return ca.if_else(t > t_bad, float("nan"), 0.0), 0, 0, 0, 0
+
+    msgs = []
+    for every in (1, 7, 1000):
+        with pytest.raises(SimulationError) as exc:
+            simulate(short(dist=bad, duration=15.0), "ismc", log_every=every)
+        msgs.append(str(exc.value))
+    assert when in msgs[0] and "x=" in msgs[0] and msgs[1] == msgs[0] and msgs[2] == msgs[0]
+
+
+@pytest.mark.parametrize("bad", [0, -3, 1.5, True, "2"])
+def test_log_every_is_checked(bad):
+    with pytest.raises(ValueError, match="log_every must be a positive integer"):
+        simulate(short(duration=1.0), "ismc", log_every=bad)
+
+
+def test_auto_log_every_bounds_the_stored_samples(monkeypatch):
+    assert auto_log_every(1) == 1 and auto_log_every(MAX_STORED_SAMPLES) == 1
+    assert auto_log_every(MAX_STORED_SAMPLES + 1) == 2
+    assert auto_log_every(10 ** 8) == 100
+    for n in (1, 999, 1000, 1001, 123_457):
+        k = auto_log_every(n, 1000)
+        assert -(-n // k) <= 1000 and (k == 1 or -(-n // (k - 1)) > 1000)   # smallest such k
+    sc = short(duration=12.34)
+    r = simulate(sc, "ismc", log_every=None)          # short run: every sample, no note
+    assert r.info["log_every"] == 1 and "notes" not in r.info and len(r.t) == sc.n_steps
+    monkeypatch.setattr(auvctl.simulator, "MAX_STORED_SAMPLES", 500)
+    r = simulate(sc, "ismc", log_every=None)
+    assert r.info["log_every"] == 3 and len(r.t) == 412 <= 500
+    assert "every 3 samples" in r.info["notes"][0]
+
+
+def test_runspec_log_every_and_step_cap():
+    assert RunSpec().log_every is None
+    assert RunSpec(log_dt=0.1).log_every == 10 and RunSpec(dt=0.02, log_dt=0.06).log_every == 3
+    long = RunSpec(duration=604_800.0)                   # a week at 0.01 s: 6.0e7 steps
+    assert round(long.duration / long.dt) > 10 ** 7
+    with pytest.raises(FieldError) as exc:
+        RunSpec(duration=604_800.0, controller=("larc",))
+    assert exc.value.field == "duration" and "learning" in exc.value.why
+    with pytest.raises(FieldError):
+        RunSpec(duration=2e6)
+    with pytest.raises(FieldError):
+        RunSpec(duration=9e5, dt=0.001)                  # 9e8 steps
