@@ -47,6 +47,7 @@ from .simulator import (
     SimulationError,
     simulate,
 )
+from .startup import blend_info, blend_input
 
 __all__ = ["SerialILC", "SensorNoise", "ILCResult", "LearningError", "serial_update", "ilc_input",
            "taper", "learn", "phase_jitter", "random_phases"]
@@ -344,16 +345,19 @@ class ILCResult:
     trials : list of SimResult
         Trial 0 (no feedforward, or ``init``) and each learning trial, full rate.
     inputs : list of (n, 9) arrays
-        The held ILC input of each trial.
+        The learned ILC input [U, U̇, Ü] of each trial. With a start-up blend
+        (``info["startup_blend"]`` = T) the held input is this plus
+        :func:`auvctl.startup.blend_input` (scenario, T).
     feedforward : (n, 3)
-        The learned shift U for the next trial (pass as ``init`` to resume).
+        The learned shift U for the next trial (pass as ``init`` to resume); never contains
+        the start-up blend.
     config : SerialILC
     base : str
         Name of the dynamics law learned on ("diarc" = LARC, "ismc").
     scenario : Scenario
         The nominal scenario (trials may differ with ``trial_scenario``).
     info : dict
-        Wall time, noise and trial-scenario notes.
+        Wall time, noise and trial-scenario notes; ``startup_blend``: T (s) or None.
     """
 
     trials: list
@@ -412,7 +416,7 @@ def learn(scenario: Scenario, iterations: int = 1, base="diarc", ilc: SerialILC 
           init=None, strict: bool = False, path: str = "auto", progress=None,
           trial_scenario: Callable[[int], Scenario] | None = None,
           noise: SensorNoise | None = None, seed: int | None = None,
-          name: str | None = None) -> ILCResult:
+          name: str | None = None, startup_time: float | None = None) -> ILCResult:
     """Serial learning over repeated trials of ``scenario`` on the dynamics law ``base``.
 
     Parameters
@@ -442,6 +446,13 @@ def learn(scenario: Scenario, iterations: int = 1, base="diarc", ilc: SerialILC 
     name : str, optional
         The controller name the trials' results carry (e.g. ``"larc"``); default the base
         law's name.
+    startup_time : float, optional
+        With a value T (s), the start-up blend of :mod:`auvctl.startup` (η_1e(0) removed
+        smoothly over T) is added to every trial's held input; the learned U stays separate
+        (``inputs``, ``feedforward``). The learning law still sees the errors against the
+        original reference (Eq. 3). Not applied when trajectory and initial state are a paper
+        case's. Every trial's ``info["startup_blend"]`` and the result's ``info`` state T or
+        None.
 
     Returns
     -------
@@ -484,12 +495,16 @@ def learn(scenario: Scenario, iterations: int = 1, base="diarc", ilc: SerialILC 
     total = int(iterations) + 1
     t_wall = time.perf_counter()
 
+    if startup_time is not None:
+        blend_info(scenario, startup_time)            # validates T before any trial runs
+
     def partial(Unext):
         return ILCResult(trials=list(trials), inputs=list(inputs), feedforward=Unext,
                          config=cfg, base=base_name, scenario=scenario,
                          info={"wall_s": time.perf_counter() - t_wall,
                                "noise": None if noise is None else vars(noise).copy(),
-                               "non_repeating": trial_scenario is not None})
+                               "non_repeating": trial_scenario is not None,
+                               "startup_blend": blend_info(scenario, startup_time)})
 
     for j in range(total):
         sc = scenario if trial_scenario is None else trial_scenario(j)
@@ -497,10 +512,13 @@ def learn(scenario: Scenario, iterations: int = 1, base="diarc", ilc: SerialILC 
             raise ValueError(f"trial_scenario({j}) must return a Scenario with dt = {dt} and "
                              f"{n} samples")
         u_in = None if (j == 0 and init is None) else ilc_input(U, dt, cfg)
+        blend = None if startup_time is None else blend_input(sc, startup_time)
+        held = u_in if blend is None else blend if u_in is None else u_in + blend
         try:
-            res = simulate(sc, base, ilc=u_in, strict=strict, iteration=first + j, path=path)
-            if name is not None:
-                res = dataclasses.replace(res, controller=name)
+            res = simulate(sc, base, ilc=held, strict=strict, iteration=first + j, path=path)
+            res = dataclasses.replace(
+                res, controller=res.controller if name is None else name,
+                info={**res.info, "startup_blend": blend_info(sc, startup_time)})
         except SimulationError as exc:
             raise LearningError(f"learning trial {first + j} (iteration {first + j}, "
                                 f"{len(trials)} trials done) failed: {exc}", partial(U)) from exc

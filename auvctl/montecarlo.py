@@ -11,9 +11,28 @@ this order:
    (none for the disturbance-free case).
 
 The draws depend only on (S, i), so a study gives the same numbers on 1, 2 or 64 workers and
-on Dask. Every controller runs on the same sample. A run that stops with non-finite numbers
-counts as a failure with total MAE = total MSE = +inf (it loses every comparison), and is
-listed in ``failures``.
+on Dask. Every controller runs on the same sample.
+
+Controllers: dynamics laws (``"ismc"``, ``"diarc"`` or configured laws) and ``"larc"``, serial
+learning (:func:`auvctl.ilc.learn`) on a base law (DIARC by default) over ``iterations``
+learning trials of the *same* sample: belief, start and disturbance phases stay fixed across
+its trials. Its trials 1 … k are the columns ``"larc-1"`` … ``"larc-k"`` (the paper's
+LARC-1, LARC-2); its trial 0 is the base law alone and, when that law is also a column (the
+same configured DIARC), is that column's run (bit-identical, one simulation saved).
+
+Start-up: with ``startup_blend=True`` (the default) every run of every controller starts
+through the same start-up blend (:mod:`auvctl.startup`): the initial path error η_1e(0) is
+removed smoothly over ``startup_time`` (30 s) through the held path-frame shift, so each law
+starts with zero adjusted position error. It is never applied to a paper case's start
+(the samples' offsets make the start off the paper's).
+
+Outcomes, kept apart:
+
+* **error** (``failures``): the run stopped with non-finite numbers; it counts with total
+  MAE = total MSE = +inf (it loses every comparison).
+* **diverged** (``diverged``): the run finished, but the path-frame position error |η_1e|
+  exceeds :data:`DIVERGED_M` = 5 m at some sample with t ≥ 100 s (the metrics' window); its
+  metrics are kept as measured.
 
 Parallelism: local worker processes (``workers=K``) or a Dask cluster
 (``scheduler="tcp://HOST:PORT"``, needs ``pip install "dask[distributed]"``). The base
@@ -41,13 +60,21 @@ import numpy as np
 from . import controllers as ctrl_mod
 from .compiled import cache_dir, compile_sources, loop_source
 from .errors import FieldError
+from .ilc import LearningError, SerialILC, learn
 from .metrics import AXES, T_START
 from .params import make_belief
 from .scenarios import Scenario
 from .simulator import CHUNK, PATHS, Loop, SimulationError, simulate
 from .spec import USER_MODULE_PREFIX
+from .startup import STARTUP_TIME, blend_info, blend_input
 
-__all__ = ["MonteCarloResult", "run_montecarlo", "sample_draws", "sample_scenario"]
+__all__ = ["MonteCarloResult", "run_montecarlo", "sample_draws", "sample_scenario",
+           "classify", "column_label", "column_run", "LEARNING", "DIVERGED_M", "DIVERGED_AFTER",
+           "ORDERING"]
+
+LEARNING = "larc"           # the learning controller's name; its columns are larc-1 … larc-k
+DIVERGED_M = 5.0            # m: |η_1e| beyond this after DIVERGED_AFTER is a diverged run
+DIVERGED_AFTER = T_START    # s: the metrics' window (t ≥ 100 s)
 
 
 
@@ -89,49 +116,119 @@ def _base_from_payload(payload: bytes) -> Scenario:
     return _WORKER[key]
 
 
-def _run_sample(base: Scenario, draws: dict, controllers, path: str) -> dict:
-    """Run every controller on one sample; small, picklable per-controller records."""
+def classify(t: np.ndarray, errors: np.ndarray, limit: float = DIVERGED_M,
+             after: float = DIVERGED_AFTER) -> dict:
+    """Whether a finished run diverged: |η_1e| > ``limit`` at any sample with t ≥ ``after``.
+
+    Parameters
+    ----------
+    t : (n,) sample times, s
+    errors : (n, 3) or (n, 5)
+        ``SimResult.errors``; columns 0-2 are η_1e in {F} (Eq. 5), m.
+
+    Returns
+    -------
+    dict
+        ``diverged`` (bool), ``max_error`` (max |η_1e| over t ≥ ``after``, m; NaN when the run
+        ends before ``after``) and ``diverged_t`` (first time beyond ``limit``, s, or None).
+    """
+    t = np.asarray(t, dtype=float)
+    pos = np.linalg.norm(np.asarray(errors, dtype=float)[:, 0:3], axis=1)
+    window = t >= after
+    if not window.any():
+        return {"diverged": False, "max_error": math.nan, "diverged_t": None}
+    p, tw = pos[window], t[window]
+    beyond = p > limit
+    return {"diverged": bool(beyond.any()), "max_error": float(np.max(p)),
+            "diverged_t": float(tw[np.argmax(beyond)]) if beyond.any() else None}
+
+
+def _failed(message: str) -> dict:
+    return {"total_mae": math.inf, "total_mse": math.inf, "mae": [math.nan] * 5,
+            "mse": [math.nan] * 5, "violations": None, "error": message, "path": None,
+            "diverged": None, "max_error": math.nan, "diverged_t": None}
+
+
+def _record(res) -> dict:
+    m = res.metrics
+    return {"total_mae": m.total_mae, "total_mse": m.total_mse,
+            "mae": [m.mae[a] for a in AXES], "mse": [m.mse[a] for a in AXES],
+            "violations": {k: v["count"] for k, v in res.violations.items()}, "error": None,
+            "path": res.info["path"], **classify(res.t, res.errors)}
+
+
+def _short(exc: BaseException) -> str:
+    return str(exc).split(". ")[0]
+
+
+def _run_sample(base: Scenario, draws: dict, plan: dict, path: str) -> dict:
+    """Run every controller on one sample; small, picklable per-column records."""
     t_begin = time.time()
     scn = sample_scenario(base, draws)
+    T = plan["startup_time"]
+    blend = blend_input(scn, T) if T is not None else None
+    larc = plan["larc"]
     out = {}
-    for law in controllers:
-        name = law.name
-        rec = {"total_mae": math.inf, "total_mse": math.inf, "mae": [math.nan] * 5,
-               "mse": [math.nan] * 5, "violations": None, "error": None, "path": None}
+    for name, law in plan["laws"]:
+        if larc is not None and larc["reuse"] == name:
+            continue                      # the learning's trial 0 is this run
         try:
-            res = simulate(scn, law, path=path)
+            res = simulate(scn, law, ilc=blend, path=path)
         except SimulationError as exc:
-            rec["error"] = str(exc).split(". ")[0]
+            out[name] = _failed(_short(exc))
         else:
-            m = res.metrics
-            rec.update(total_mae=m.total_mae, total_mse=m.total_mse,
-                       mae=[m.mae[a] for a in AXES], mse=[m.mse[a] for a in AXES],
-                       violations={k: v["count"] for k, v in res.violations.items()},
-                       path=res.info["path"])
-        out[name] = rec
-    return {"draws": draws, "results": out, "span": (t_begin, time.time())}
+            out[name] = _record(res)
+    if larc is not None:
+        message = None
+        try:
+            trials = learn(scn, larc["iterations"], base=larc["base"], ilc=larc["ilc"],
+                           path=path, startup_time=T, name=LEARNING).trials
+        except LearningError as exc:      # the trials done before the failure are kept
+            trials, message = exc.result.trials, _short(exc.__cause__ or exc)
+        if larc["reuse"] is not None:
+            out[larc["reuse"]] = _record(trials[0]) if trials else _failed(message)
+        for k in range(1, larc["iterations"] + 1):
+            out[f"{LEARNING}-{k}"] = _record(trials[k]) if len(trials) > k else _failed(message)
+    return {"draws": draws, "results": out, "span": (t_begin, time.time()),
+            "startup_blend": blend_info(scn, T)}
 
 
-def _init_worker(payload: bytes, env: dict, controllers, path: str) -> None:
+def _plan_laws(plan: dict) -> list:
+    """The distinct dynamics laws a plan runs (each builds one loop)."""
+    laws = [law for _, law in plan["laws"]]
+    if plan["larc"] is not None:
+        laws.append(plan["larc"]["base"])
+    out = []
+    for law in laws:
+        if not any(_same_law(law, o) for o in out):
+            out.append(law)
+    return out
+
+
+def _same_law(a, b) -> bool:
+    return type(a) is type(b) and a.to_dict() == b.to_dict()
+
+
+def _init_worker(payload: bytes, env: dict, plan: dict, path: str) -> None:
     """Process-pool initializer: same cache and compiler as the parent; build loops once."""
     os.environ.update(env)
     base = _base_from_payload(payload)
-    _prebuild(base, controllers, path)
+    _prebuild(base, plan, path)
 
 
-def _prebuild(base: Scenario, controllers, path: str) -> None:
-    """Build (load) each controller's loop now: a one-step run through the public API."""
+def _prebuild(base: Scenario, plan: dict, path: str) -> None:
+    """Build (load) each law's loop now: a one-step run through the public API."""
     tiny = base.replace(duration=base.dt)
-    for law in controllers:
+    for law in _plan_laws(plan):
         simulate(tiny, law, path=path)
 
 
-def _pool_task(payload: bytes, draws: dict, controllers, path: str) -> dict:
-    return _run_sample(_base_from_payload(payload), draws, controllers, path)
+def _pool_task(payload: bytes, draws: dict, plan: dict, path: str) -> dict:
+    return _run_sample(_base_from_payload(payload), draws, plan, path)
 
 
-def _dask_task(payload: bytes, draws: dict, controllers, path: str) -> dict:
-    return _run_sample(_base_from_payload(payload), draws, controllers, path)
+def _dask_task(payload: bytes, draws: dict, plan: dict, path: str) -> dict:
+    return _run_sample(_base_from_payload(payload), draws, plan, path)
 
 
 
@@ -167,12 +264,12 @@ def _payload(base: Scenario) -> bytes:
                      "(or be picklable by cloudpickle); otherwise use workers=1")
 
 
-def _warm_cache(base: Scenario, controllers, path: str) -> list:
-    """Compile every controller's loop at once (the compilers run concurrently)."""
+def _warm_cache(base: Scenario, plan: dict, path: str) -> list:
+    """Compile every law's loop at once (the compilers run concurrently)."""
     if path == "vm":
         return []
     sources = [loop_source(Loop(base, law, path="vm").step, CHUNK)
-               for law in controllers]
+               for law in _plan_laws(plan)]
     return [info for _, info in compile_sources(sources, strict=path == "compiled")]
 
 
@@ -208,6 +305,23 @@ def _stats(x: np.ndarray) -> dict:
             "mean": float(np.mean(x)) if np.all(np.isfinite(x)) else math.inf}
 
 
+def column_label(column: str) -> str:
+    """The paper's spelling of a column: ``"ismc"`` → ``"ISMC"``, ``"larc-1"`` → ``"LARC-1"``."""
+    return column.upper()
+
+
+def column_run(column: str) -> tuple:
+    """(controller, iteration) of a column: ``"larc-2"`` → ("larc", 2), ``"diarc"`` →
+    ("diarc", 0)."""
+    head, sep, tail = column.rpartition("-")
+    if sep and head == LEARNING and tail.isdigit():
+        return head, int(tail)
+    return column, 0
+
+
+ORDERING = "LARC-1 < DIARC < ISMC"
+
+
 @dataclass(frozen=True, eq=False)
 class MonteCarloResult:
     """A Monte Carlo study of several controllers on one scenario family.
@@ -215,24 +329,39 @@ class MonteCarloResult:
     Attributes
     ----------
     controllers : tuple of str
+        The columns: dynamics laws by name, and ``"larc-1"`` … ``"larc-k"`` for the learning
+        trials of ``"larc"`` (:func:`column_run` maps them back to controller and iteration).
     runs, seed : int
     scenario : Scenario
         The base scenario; samples vary belief, x0 and phases.
     draws : tuple of dict
         Per sample: ``sample``, ``belief_seed``, ``offset`` (m, 3), ``phase`` (rad).
-    total_mae, total_mse : dict controller -> (runs,) array
+    total_mae, total_mse : dict column -> (runs,) array
         Paper totals (m + degrees, see :mod:`auvctl.metrics`); +inf for a failed run.
-    mae, mse : dict controller -> (runs, 5) array
+    mae, mse : dict column -> (runs, 5) array
         Per axis [x, y, z, theta, psi]; NaN for a failed run.
-    violations : dict controller -> (runs,) int array
+    violations : dict column -> (runs,) int array
         Number of bounds (pitch, u, v, w, q, r) violated at least once; -1 for a failure.
-    failures : dict controller -> tuple of (sample, message)
-    summary : dict controller -> {"total_mae": stats, "total_mse": stats, "failed": n}
+    failures : dict column -> tuple of (sample, message)
+        Runs that stopped with an exception (errors).
+    summary : dict column -> {"total_mae": stats, "total_mse": stats, "failed": n,
+        "diverged": n, ...}
         stats = median, p95, worst, best, mean (inf when a failure reaches them).
     wins : dict A -> dict B -> float
         Fraction of samples in which A's total MAE is strictly below B's.
+    max_error : dict column -> (runs,) array
+        max |η_1e| over t ≥ 100 s, m; NaN for a failed run.
+    diverged : dict column -> tuple of (sample, first time beyond 5 m (s), max |η_1e| (m))
+        Finished runs with |η_1e| > :data:`DIVERGED_M` after :data:`DIVERGED_AFTER`; kept
+        apart from ``failures``.
+    ordering : dict
+        ``{"LARC-1 < DIARC < ISMC": fraction of samples}`` when the study has those three
+        columns (total MAE, strict), else empty.
+    startup_blend : tuple
+        Per sample, the start-up blend's T (s) when it was applied, else None.
     info : dict
-        Wall time, workers or scheduler, evaluation path and compile information.
+        Wall time, workers or scheduler, evaluation path, compile information, the start-up
+        blend asked for (``startup_blend``: T or None), the learning configuration.
     """
 
     controllers: tuple
@@ -248,24 +377,34 @@ class MonteCarloResult:
     failures: dict
     summary: dict
     wins: dict
+    max_error: dict = field(default_factory=dict)
+    diverged: dict = field(default_factory=dict)
+    ordering: dict = field(default_factory=dict)
+    startup_blend: tuple = ()
     info: dict = field(default_factory=dict)
 
     def to_dict(self) -> dict:
         """The study's summary (no per-sample arrays); ``n_samples`` is the sample count."""
         return {"controllers": list(self.controllers), "n_samples": self.runs,
                 "seed": self.seed, "scenario": self.scenario.to_dict(),
-                "summary": self.summary, "wins": self.wins,
+                "summary": self.summary, "wins": self.wins, "ordering": self.ordering,
                 "failures": {c: [list(f) for f in v] for c, v in self.failures.items()},
+                "diverged": {c: [list(f) for f in v] for c, v in self.diverged.items()},
+                "diverged_rule": f"|eta_1e| > {DIVERGED_M:g} m at any sample with "
+                                 f"t >= {DIVERGED_AFTER:g} s",
+                "startup_blend": self.info.get("startup_blend"),
                 "info": self.info}
 
     def rows(self) -> list[dict]:
-        """One flat dict per sample (the CSV rows)."""
+        """One flat dict per sample (the CSV rows); ``<column>_diverged`` is 1, 0 or -1 for a
+        failed run, as ``<column>_bounds_violated``."""
         out = []
         for i, d in enumerate(self.draws):
             row = {"sample": d["sample"], "belief_seed": d["belief_seed"],
                    "dx": d["offset"][0], "dy": d["offset"][1], "dz": d["offset"][2]}
             for k, p in enumerate(d["phase"]):
                 row[f"phase{k}"] = p
+            row["startup_blend"] = self.startup_blend[i] if self.startup_blend else None
             for c in self.controllers:
                 row[f"{c}_total_mae"] = self.total_mae[c][i]
                 row[f"{c}_total_mse"] = self.total_mse[c][i]
@@ -274,12 +413,23 @@ class MonteCarloResult:
                 for j, a in enumerate(AXES):
                     row[f"{c}_mse_{a}"] = self.mse[c][i, j]
                 row[f"{c}_bounds_violated"] = int(self.violations[c][i])
+                row[f"{c}_max_error_m"] = self.max_error[c][i]
+                row[f"{c}_diverged"] = self._diverged_flag(c, i)
             out.append(row)
         return out
 
+    def _diverged_flag(self, c: str, i: int) -> int:
+        if not math.isfinite(self.total_mae[c][i]):
+            return -1
+        sample = self.draws[i]["sample"]
+        return int(any(s == sample for s, *_ in self.diverged.get(c, ())))
+
     def run_records(self) -> list[dict]:
-        """One entry per sample and controller, shaped like every command's ``"runs"``."""
+        """One entry per sample and column, shaped like every command's ``"runs"``:
+        ``controller`` and ``iteration`` (LARC-1 is controller "larc", iteration 1),
+        ``metrics`` (None for an error), ``diverged`` (None for an error), ``error``."""
         out = []
+        errors = {c: dict(v) for c, v in self.failures.items()}
         for i, d in enumerate(self.draws):
             for c in self.controllers:
                 failed = not math.isfinite(self.total_mae[c][i])
@@ -288,11 +438,27 @@ class MonteCarloResult:
                     "mse": dict(zip(AXES, self.mse[c][i].tolist(), strict=True)),
                     "total_mae": float(self.total_mae[c][i]),
                     "total_mse": float(self.total_mse[c][i])}
-                out.append({"controller": c, "iteration": 0, "sample": d["sample"],
+                controller, iteration = column_run(c)
+                flag = self._diverged_flag(c, i)
+                out.append({"controller": controller, "iteration": iteration,
+                            "sample": d["sample"],
                             "case": f"{self.scenario.name}-mc{d['sample']}",
                             "metrics": metrics,
-                            "bounds_violated": int(self.violations[c][i])})
+                            "bounds_violated": int(self.violations[c][i]),
+                            "diverged": None if flag < 0 else bool(flag),
+                            "max_error_m": None if failed else float(self.max_error[c][i]),
+                            "error": errors.get(c, {}).get(d["sample"]),
+                            "startup_blend": (self.startup_blend[i] if self.startup_blend
+                                              else None)})
         return out
+
+
+def _ordering(tm: dict) -> dict:
+    cols = ("larc-1", "diarc", "ismc")
+    if not all(c in tm for c in cols):
+        return {}
+    a, b, c = (tm[k] for k in cols)
+    return {ORDERING: float(np.mean((a < b) & (b < c)))}
 
 
 def _assemble(base, controllers, runs, seed, records, info) -> MonteCarloResult:
@@ -302,20 +468,26 @@ def _assemble(base, controllers, runs, seed, records, info) -> MonteCarloResult:
            for c in controllers}
     mse = {c: np.array([r["results"][c]["mse"] for r in records], dtype=float).reshape(-1, 5)
            for c in controllers}
-    viol, failures = {}, {}
+    max_err = {c: np.array([r["results"][c]["max_error"] for r in records], dtype=float)
+               for c in controllers}
+    viol, failures, diverged = {}, {}, {}
     for c in controllers:
-        v, f = [], []
+        v, f, dv = [], [], []
         for r in records:
             rec = r["results"][c]
+            sample = r["draws"]["sample"]
             if rec["error"] is not None:
                 v.append(-1)
-                f.append((r["draws"]["sample"], rec["error"]))
+                f.append((sample, rec["error"]))
             else:
                 v.append(sum(1 for n in rec["violations"].values() if n))
+                if rec["diverged"]:
+                    dv.append((sample, rec["diverged_t"], rec["max_error"]))
         viol[c] = np.array(v, dtype=int)
         failures[c] = tuple(f)
+        diverged[c] = tuple(dv)
     summary = {c: {"total_mae": _stats(tm[c]), "total_mse": _stats(ts[c]),
-                   "failed": len(failures[c]), "runs": runs,
+                   "failed": len(failures[c]), "diverged": len(diverged[c]), "runs": runs,
                    "bounds_violated_runs": int(np.sum(viol[c] > 0))} for c in controllers}
     wins = {a: {b: float(np.mean(tm[a] < tm[b])) for b in controllers if b != a}
             for a in controllers}
@@ -325,7 +497,10 @@ def _assemble(base, controllers, runs, seed, records, info) -> MonteCarloResult:
     return MonteCarloResult(controllers=tuple(controllers), runs=runs, seed=seed,
                             scenario=base, draws=tuple(r["draws"] for r in records),
                             total_mae=tm, total_mse=ts, mae=mae, mse=mse, violations=viol,
-                            failures=failures, summary=summary, wins=wins, info=info)
+                            failures=failures, summary=summary, wins=wins, max_error=max_err,
+                            diverged=diverged, ordering=_ordering(tm),
+                            startup_blend=tuple(r["startup_blend"] for r in records),
+                            info=info)
 
 
 # --------------------------------------------------------------------------- driver
@@ -336,9 +511,11 @@ def _check_int(name: str, value, minimum: int) -> int:
     return int(value)
 
 
-def run_montecarlo(base: Scenario, controllers=("ismc", "diarc"), runs: int = 100,
+def run_montecarlo(base: Scenario, controllers=("ismc", "diarc", LEARNING), runs: int = 100,
                    seed: int = 0, workers: int = 1, scheduler=None, progress=None,
-                   path: str = "auto") -> MonteCarloResult:
+                   path: str = "auto", startup_blend: bool = True,
+                   startup_time: float = STARTUP_TIME, iterations: int = 2,
+                   ilc: SerialILC | None = None, larc_base="diarc") -> MonteCarloResult:
     """Run ``controllers`` on ``runs`` random samples of ``base``.
 
     Parameters
@@ -347,8 +524,10 @@ def run_montecarlo(base: Scenario, controllers=("ismc", "diarc"), runs: int = 10
         The family: trajectory, disturbance model, true parameters, base x0, dt, duration,
         limits, kinematics gains. Its belief and disturbance phases are replaced per sample.
         The run must reach t = 100 s (the metrics window starts there).
-    controllers : sequence of str or DynamicsLaw
-        Names from :data:`auvctl.controllers.REGISTRY` or configured laws (at least one).
+    controllers : sequence of str or DynamicsLaw, or a comma-separated str
+        Names from :data:`auvctl.controllers.REGISTRY`, configured laws, and ``"larc"``
+        (serial learning on ``larc_base``; columns ``"larc-1"`` … ``"larc-<iterations>"``).
+        Default ISMC, DIARC and LARC.
     runs : int
         Number of samples N ≥ 1.
     seed : int
@@ -362,12 +541,23 @@ def run_montecarlo(base: Scenario, controllers=("ismc", "diarc"), runs: int = 10
         Called as samples complete.
     path : {"auto", "compiled", "vm"}
         Evaluation path of every run (see :func:`auvctl.simulator.simulate`).
+    startup_blend : bool
+        Start every run of every controller through the start-up blend of
+        :mod:`auvctl.startup` (default True; never applied to a paper case's start).
+    startup_time : float
+        The blend's duration T, s (default 30).
+    iterations : int
+        Learning trials of ``"larc"`` (default 2: LARC-1 and LARC-2).
+    ilc : SerialILC, optional
+        The learning law of ``"larc"`` (default :class:`auvctl.ilc.SerialILC`).
+    larc_base : str or DynamicsLaw
+        The base law of ``"larc"`` (default DIARC, the paper's LARC). When the same law is
+        also a column, that column's run is the learning's trial 0.
 
     Returns
     -------
     MonteCarloResult
-        Identical for any ``workers`` or scheduler given the same (base, controllers, runs,
-        seed) on one machine.
+        Identical for any ``workers`` or scheduler given the same arguments on one machine.
     """
     if not isinstance(base, Scenario):
         raise ValueError(f"base must be a Scenario, got {type(base).__name__}")
@@ -375,15 +565,37 @@ def run_montecarlo(base: Scenario, controllers=("ismc", "diarc"), runs: int = 10
         controllers = tuple(c.strip() for c in controllers.split(","))
     if not controllers:
         raise FieldError("controller", controllers, "must name at least one controller")
-    laws = tuple(ctrl_mod.make(c.lower() if isinstance(c, str) else c) for c in controllers)
-    names = tuple(law.name for law in laws)
-    if len(set(names)) != len(names):
-        raise FieldError("controller", ",".join(names), "controllers must not repeat")
+    controllers = tuple(c.lower() if isinstance(c, str) else c for c in controllers)
+    learns = LEARNING in controllers
+    laws = tuple((c.name, c) for c in (ctrl_mod.make(c) for c in controllers if c != LEARNING))
+    names = [n for n, _ in laws]
+    if len(set(names)) != len(names) or controllers.count(LEARNING) > 1:
+        raise FieldError("controller", ",".join(str(getattr(c, "name", c))
+                                                for c in controllers),
+                         "controllers must not repeat")
     runs = _check_int("runs", runs, 1)
     seed = _check_int("seed", seed, 0)
     workers = _check_int("workers", workers, 1)
     if path not in PATHS:
         raise ValueError(f"path must be one of {PATHS}, got {path!r}")
+    if not isinstance(startup_blend, bool):
+        raise FieldError("startup_blend", startup_blend, "must be true or false")
+    T = None
+    if startup_blend:
+        if isinstance(startup_time, bool) or not isinstance(startup_time, (int, float)) \
+                or not math.isfinite(startup_time) or startup_time <= 0:
+            raise FieldError("startup_time", startup_time, "must be a finite number > 0 (s)")
+        T = float(startup_time)
+    larc = None
+    if learns:
+        iterations = _check_int("iterations", iterations, 1)
+        cfg = SerialILC() if ilc is None else ilc
+        if not isinstance(cfg, SerialILC):
+            raise ValueError(f"ilc must be a SerialILC, got {type(cfg).__name__}")
+        cfg.validate_for(base.dt)
+        base_law = ctrl_mod.make(larc_base.lower() if isinstance(larc_base, str) else larc_base)
+        reuse = next((n for n, law in laws if _same_law(law, base_law)), None)
+        larc = {"base": base_law, "iterations": iterations, "ilc": cfg, "reuse": reuse}
     if (base.n_steps - 1) * base.dt < T_START:
         raise ValueError(f"base duration {base.duration} s is too short: the metrics average "
                          f"from t = {T_START:.0f} s, so the duration must exceed "
@@ -394,7 +606,13 @@ def run_montecarlo(base: Scenario, controllers=("ismc", "diarc"), runs: int = 10
     if progress is not None and not callable(progress):
         raise ValueError("progress must be callable(done, total) or None")
 
-    controllers = laws
+    plan = {"laws": laws, "larc": larc, "startup_time": T}
+    columns = []
+    for c in controllers:
+        if c == LEARNING:
+            columns += [f"{LEARNING}-{k}" for k in range(1, iterations + 1)]
+        else:
+            columns.append(ctrl_mod.make(c).name)
     n_phase = len(base.disturbance.phase)
     draws = [sample_draws(seed, i, n_phase) for i in range(runs)]
     records: list = [None] * runs
@@ -408,28 +626,32 @@ def run_montecarlo(base: Scenario, controllers=("ismc", "diarc"), runs: int = 10
         if progress is not None:
             progress(done, runs)
 
-    info: dict = {"seed_rule": "numpy.random.default_rng([seed, sample])", "path": path}
+    info: dict = {"seed_rule": "numpy.random.default_rng([seed, sample])", "path": path,
+                  "startup_blend": T,
+                  "learning": None if larc is None else {
+                      "base": larc["base"].name, "iterations": larc["iterations"],
+                      "ilc": larc["ilc"].to_dict(),
+                      "trial0_is": larc["reuse"]}}
     if scheduler is not None:
         info.update(backend="dask", scheduler=scheduler if isinstance(scheduler, str)
                     else getattr(scheduler, "scheduler_info", lambda: {})().get("address"))
-        _run_dask(scheduler, _payload(base), draws, controllers, path, _got)
+        _run_dask(scheduler, _payload(base), draws, plan, path, _got)
     else:
         t_warm = time.perf_counter()
-        compile_infos = _warm_cache(base, controllers, path)
+        compile_infos = _warm_cache(base, plan, path)
         info.update(backend="local", workers=workers,
                     warm_cache_s=time.perf_counter() - t_warm,
                     compile=[{k: ci.get(k) for k in ("path", "compile_s", "cached", "so")}
                              for ci in compile_infos])
         if workers == 1:
             for d in draws:
-                _got(_run_sample(base, d, controllers, path))
+                _got(_run_sample(base, d, plan, path))
         else:
             payload = _payload(base)
             with ProcessPoolExecutor(max_workers=min(workers, runs), mp_context=_mp_context(),
                                      initializer=_init_worker,
-                                     initargs=(payload, _cache_env(), controllers,
-                                               path)) as pool:
-                futs = [pool.submit(_pool_task, payload, d, controllers, path) for d in draws]
+                                     initargs=(payload, _cache_env(), plan, path)) as pool:
+                futs = [pool.submit(_pool_task, payload, d, plan, path) for d in draws]
                 try:
                     for fut in as_completed(futs):
                         _got(fut.result())
@@ -442,10 +664,10 @@ def run_montecarlo(base: Scenario, controllers=("ismc", "diarc"), runs: int = 10
     # time from the first sample's start to the last one's end (excludes pool start-up)
     info["compute_span_s"] = (max(r["span"][1] for r in records)
                               - min(r["span"][0] for r in records))
-    return _assemble(base, names, runs, seed, records, info)
+    return _assemble(base, columns, runs, seed, records, info)
 
 
-def _run_dask(scheduler, payload, draws, controllers, path, got) -> None:
+def _run_dask(scheduler, payload, draws, plan, path, got) -> None:
     try:
         from distributed import Client
         from distributed import as_completed as dask_as_completed
@@ -456,7 +678,7 @@ def _run_dask(scheduler, payload, draws, controllers, path, got) -> None:
     client = Client(scheduler) if own else scheduler
     try:
         pl = client.scatter(payload, broadcast=True)
-        futs = [client.submit(_dask_task, pl, d, controllers, path, pure=False) for d in draws]
+        futs = [client.submit(_dask_task, pl, d, plan, path, pure=False) for d in draws]
         for fut in dask_as_completed(futs):
             got(fut.result())
     finally:

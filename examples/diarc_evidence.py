@@ -55,7 +55,8 @@ def total(sc, law):
 def montecarlo(runs, workers, duration, gains=None):
     base = auvctl.Scenario.paper("helical", 1, duration=duration,
                                  **({"kinematics": gains} if gains else {}))
-    return base, run_montecarlo(base, runs=runs, seed=2, workers=workers)
+    return base, run_montecarlo(base, controllers=("ismc", "diarc"), runs=runs, seed=2,
+                                workers=workers, startup_blend=False)
 
 
 def summary_line(res):

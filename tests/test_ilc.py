@@ -249,3 +249,45 @@ def test_plots(learned):
     with pytest.raises(ValueError, match="kind"):
         learned.plot("nope")
     plt.close("all")
+
+
+# ------------------------------------------------------------------ start-up blend
+
+@pytest.fixture(scope="module")
+def off_path():
+    """The helical dive from 1.2 m beside the paper's start (not a paper case), short."""
+    sc = Scenario.paper("helical", 1, duration=120.0, dt=0.02)
+    return sc.replace(x0=(2.7, -1.2, 6.3) + sc.x0[3:])
+
+
+def test_startup_blend_is_added_to_every_trial(off_path):
+    from auvctl.startup import blend_input
+    blend = blend_input(off_path, 30.0)
+    res = learn(off_path, iterations=1, startup_time=30.0)
+    assert res.info["startup_blend"] == 30.0
+    assert [r.info["startup_blend"] for r in res.trials] == [30.0, 30.0]
+    # trial 0 is the base law with the blend alone
+    ref0 = simulate(off_path, "diarc", ilc=blend)
+    np.testing.assert_array_equal(res.trials[0].errors, ref0.errors)
+    # trial 1 holds learned input + blend; the learned U never contains the blend
+    U1 = serial_update(np.zeros((off_path.n_steps, 3)), ref0.errors, ref0.t, SerialILC(),
+                       off_path.dt)
+    assert not res.inputs[0].any()
+    np.testing.assert_array_equal(res.inputs[1], ilc_input(U1, off_path.dt))
+    ref1 = simulate(off_path, "diarc", ilc=ilc_input(U1, off_path.dt) + blend)
+    np.testing.assert_array_equal(res.trials[1].errors, ref1.errors)
+    assert res.trials[1].metrics.total_mae < res.trials[0].metrics.total_mae
+    # without the blend the runs differ (the blend is really applied)
+    plain = learn(off_path, iterations=0)
+    assert plain.info["startup_blend"] is None
+    assert not np.array_equal(plain.trials[0].errors, res.trials[0].errors)
+
+
+def test_startup_blend_leaves_paper_starts_alone():
+    sc = Scenario.paper("helical", 1, duration=120.0, dt=0.02)
+    a = learn(sc, iterations=1)
+    b = learn(sc, iterations=1, startup_time=30.0)
+    assert b.info["startup_blend"] is None and b.trials[1].info["startup_blend"] is None
+    assert a.totals == b.totals
+    with pytest.raises(ValueError, match="startup_time"):
+        learn(sc, iterations=0, startup_time=-1.0)

@@ -1,4 +1,5 @@
-"""Monte Carlo: sampling rule, independence from the worker count, summary, CLI, Dask."""
+"""Monte Carlo: sampling rule, independence from the worker count, summary, LARC columns,
+diverged runs apart from errors, start-up blend, CLI, Dask."""
 
 from __future__ import annotations
 
@@ -12,6 +13,8 @@ import pytest
 from auvctl import montecarlo as mc
 from auvctl import results
 from auvctl.cli import main
+from auvctl.cli.montecarlo import format_table
+from auvctl.ilc import learn
 from auvctl.metrics import AXES
 from auvctl.scenarios import Scenario
 
@@ -26,6 +29,11 @@ def base():
 @pytest.fixture(scope="module")
 def serial(base):
     return mc.run_montecarlo(base, ("ismc", "diarc"), runs=4, seed=7, workers=1)
+
+
+@pytest.fixture(scope="module")
+def with_larc(base):
+    return mc.run_montecarlo(base, runs=3, seed=7, workers=1)      # ismc, diarc, larc
 
 
 def test_draws_follow_the_rule(base):
@@ -97,6 +105,9 @@ def test_quantiles_count_failures_as_worst():
     (dict(runs=0), "runs"), (dict(seed=-1), "seed"), (dict(workers=0), "workers"),
     (dict(controllers=("lqr",)), "controller"), (dict(path="gpu"), "path"),
     (dict(scheduler="localhost"), "scheduler"),
+    (dict(controllers=("larc",), iterations=0), "iterations"),
+    (dict(startup_time=0.0), "startup_time"), (dict(startup_blend="yes"), "startup_blend"),
+    (dict(controllers=("larc", "larc")), "repeat"),
 ])
 def test_bad_arguments(base, kw, match):
     with pytest.raises(ValueError, match=match):
@@ -121,9 +132,15 @@ def test_cli_json_and_out(tmp_path, capsys, serial):
     assert d["summary"]["diarc"]["total_mae"]["median"] == pytest.approx(
         serial.summary["diarc"]["total_mae"]["median"], rel=0, abs=0)
     assert "4 samples in" in err
-    assert [(r["controller"], r["sample"]) for r in d["runs"]] == [
-        (c, i) for i in range(4) for c in ("ismc", "diarc")]
-    assert d["runs"][2]["metrics"]["total_mae"] == serial.total_mae["ismc"][1]
+    # default columns ISMC, DIARC, LARC-1, LARC-2; LARC-k is controller "larc", iteration k
+    assert [(r["controller"], r["iteration"], r["sample"]) for r in d["runs"]] == [
+        (c, k, i) for i in range(4) for c, k in (("ismc", 0), ("diarc", 0), ("larc", 1),
+                                                  ("larc", 2))]
+    assert d["runs"][4]["metrics"]["total_mae"] == serial.total_mae["ismc"][1]
+    assert all(r["diverged"] is False and r["error"] is None for r in d["runs"])
+    assert all(r["startup_blend"] == 30.0 for r in d["runs"]) and d["startup_blend"] == 30.0
+    assert d["controllers"] == ["ismc", "diarc", "larc-1", "larc-2"]
+    assert set(d["ordering"]) == {"LARC-1 < DIARC < ISMC"}
     folder = tmp_path / "mc"
     assert json.loads((folder / "montecarlo.json").read_text())["n_samples"] == 4
     assert (folder / "montecarlo.json").stat().st_mode & 0o777 == (
@@ -131,6 +148,7 @@ def test_cli_json_and_out(tmp_path, capsys, serial):
     rows = list(csv.DictReader((folder / "montecarlo_samples.csv").open()))
     assert len(rows) == 4 and float(rows[0]["ismc_total_mae"]) == serial.total_mae["ismc"][0]
     assert {f"diarc_mae_{a}" for a in AXES} <= set(rows[0])
+    assert rows[0]["larc-2_diverged"] == "0" and "larc-1_max_error_m" in rows[0]
     assert (folder / "montecarlo_box.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert not [p for p in folder.iterdir() if p.name.startswith(".")]
 
@@ -172,3 +190,120 @@ def test_dask_matches_local(base, serial):
     assert res.info["backend"] == "dask"
     for c in serial.controllers:
         assert np.array_equal(res.total_mae[c], serial.total_mae[c])
+
+
+# ------------------------------------------------------------------ LARC, diverged, start-up
+
+def test_larc_columns(base, with_larc, serial):
+    res = with_larc
+    assert res.controllers == ("ismc", "diarc", "larc-1", "larc-2")
+    for c in res.controllers:
+        assert np.all(np.isfinite(res.total_mae[c])) and res.summary[c]["diverged"] == 0
+    # samples do not depend on the study: DIARC (= the learning's trial 0) and ISMC as before
+    for c in ("ismc", "diarc"):
+        assert np.array_equal(res.total_mae[c], serial.total_mae[c][:3])
+    # LARC-1 and LARC-2 are learning trials on the *same* sample (phases fixed across trials)
+    for i in range(3):
+        scn = mc.sample_scenario(base, res.draws[i])
+        ilc = learn(scn, 2, base="diarc", startup_time=30.0)
+        assert [res.total_mae[c][i] for c in ("diarc", "larc-1", "larc-2")] == ilc.totals
+    assert np.all(res.total_mae["larc-2"] < res.total_mae["larc-1"])
+    assert np.all(res.total_mae["larc-1"] < res.total_mae["diarc"])
+    tm = res.total_mae
+    frac = np.mean((tm["larc-1"] < tm["diarc"]) & (tm["diarc"] < tm["ismc"]))
+    assert res.ordering == {mc.ORDERING: frac}
+    assert res.info["learning"]["iterations"] == 2 and res.info["learning"]["trial0_is"] == "diarc"
+    recs = res.run_records()
+    assert [(r["controller"], r["iteration"]) for r in recs[:4]] == [
+        ("ismc", 0), ("diarc", 0), ("larc", 1), ("larc", 2)]
+    assert recs[3]["metrics"]["total_mae"] == tm["larc-2"][0]
+
+
+def test_workers_do_not_change_larc(base, with_larc):
+    par = mc.run_montecarlo(base, runs=2, seed=7, workers=2)
+    for c in with_larc.controllers:
+        assert np.array_equal(par.total_mae[c], with_larc.total_mae[c][:2])
+        assert np.array_equal(par.max_error[c], with_larc.max_error[c][:2])
+
+
+def test_startup_blend_is_on_by_default_and_can_be_off(base, serial):
+    assert serial.info["startup_blend"] == 30.0 and serial.startup_blend == (30.0,) * 4
+    off = mc.run_montecarlo(base, ("diarc",), runs=2, seed=7, startup_blend=False)
+    assert off.info["startup_blend"] is None and off.startup_blend == (None, None)
+    assert not np.array_equal(off.total_mae["diarc"], serial.total_mae["diarc"][:2])
+
+
+def test_classify_diverged():
+    t = np.arange(0.0, 200.0, 0.5)
+    err = np.zeros((t.size, 5))
+    err[:, 0] = 3.0
+    err[:, 1] = 4.0                                  # |η_1e| = 5 exactly: not beyond
+    assert mc.classify(t, err) == {"diverged": False, "max_error": 5.0, "diverged_t": None}
+    early = err.copy()
+    early[t < 100, 2] = 50.0                         # the start-up does not count
+    assert not mc.classify(t, early)["diverged"]
+    late = err.copy()
+    late[(t >= 150.0) & (t < 151.0), 2] = 2.0        # √29 > 5 m from t = 150 s
+    got = mc.classify(t, late)
+    assert got["diverged"] and got["diverged_t"] == 150.0
+    assert got["max_error"] == pytest.approx(math.sqrt(29.0))
+    assert mc.classify(t[:10], err[:10])["diverged"] is False     # never reaches 100 s
+
+
+def _fake_record(sample, total, diverged=False, error=None):
+    if error is not None:
+        rec = mc._failed(error)
+    else:
+        rec = {"total_mae": total, "total_mse": total, "mae": [total / 5] * 5,
+               "mse": [total / 5] * 5, "violations": {"pitch": 0}, "error": None,
+               "path": "compiled", "diverged": diverged,
+               "max_error": 12.0 if diverged else 0.2, "diverged_t": 130.0 if diverged else None}
+    return rec
+
+
+def test_diverged_counted_apart_from_errors(base):
+    """A diverged run keeps its (finite) score and is listed under diverged; an error is +inf
+    and listed under failures; the table shows both columns."""
+    cols = ("ismc", "diarc", "larc-1")
+    records = []
+    for i, (d_div, d_err) in enumerate([(False, None), (True, None), (False, "non-finite"),
+                                        (False, None)]):
+        res = {"ismc": _fake_record(i, 1.0), "diarc": _fake_record(i, 40.0 if d_div else 1.2,
+                                                                   d_div, d_err),
+               "larc-1": _fake_record(i, 0.5)}
+        records.append({"draws": mc.sample_draws(7, i, 2), "results": res, "startup_blend": 30.0})
+    r = mc._assemble(base, cols, 4, 7, records, {"wall_s": 1.0, "startup_blend": 30.0})
+    s = r.summary["diarc"]
+    assert (s["failed"], s["diverged"]) == (1, 1)
+    assert r.failures["diarc"] == ((2, "non-finite"),)
+    assert r.diverged["diarc"] == ((1, 130.0, 12.0),)
+    assert r.total_mae["diarc"][1] == 40.0 and math.isinf(r.total_mae["diarc"][2])
+    assert r.summary["ismc"]["diverged"] == 0 == r.summary["ismc"]["failed"]
+    # LARC-1 < DIARC < ISMC: never (DIARC is worse than ISMC in every sample here)
+    assert r.ordering == {mc.ORDERING: 0.0}
+    recs = {(x["controller"], x["sample"]): x for x in r.run_records()}
+    assert recs[("diarc", 1)]["diverged"] is True and recs[("diarc", 1)]["error"] is None
+    assert recs[("diarc", 2)]["diverged"] is None and recs[("diarc", 2)]["metrics"] is None
+    assert recs[("diarc", 2)]["error"] == "non-finite"
+    assert recs[("larc", 0)]["iteration"] == 1
+    assert [row["diarc_diverged"] for row in r.rows()] == [0, 1, -1, 0]
+    text = format_table(r)
+    header = next(line for line in text.splitlines() if line.startswith("controller"))
+    assert header.split()[-2:] == ["errors", "diverged"]
+    diarc_row = next(line for line in text.splitlines() if line.startswith("DIARC "))
+    assert diarc_row.split()[-2:] == ["1", "1"]
+    assert "diverged DIARC (1): samples 1" in text and "errors DIARC (1): samples 2" in text
+    assert "LARC-1 < DIARC < ISMC (total MAE) in 0.0 % of samples" in text
+    assert max(len(line) for line in text.splitlines()) <= 100
+
+
+def test_cli_table_shows_diverged_and_blend(capsys):
+    argv = ["montecarlo", "--runs", "2", "--seed", "7", "--duration", "120", "--dt", "0.02",
+            "--workers", "1", "--controller", "ismc,diarc", "--quiet"]
+    assert _cli(argv) == 0
+    out = capsys.readouterr()[0]
+    assert "errors" in out and "diverged" in out.splitlines()[2]
+    assert "start-up blend: on" in out
+    assert _cli([*argv, "--no-startup-blend"]) == 0
+    assert "start-up blend: off" in capsys.readouterr()[0]
+    assert max(len(line) for line in out.splitlines()) <= 100

@@ -1,4 +1,9 @@
-"""``auvctl montecarlo``: compare controllers over random beliefs, phases and starts."""
+"""``auvctl montecarlo``: compare controllers over random beliefs, phases and starts.
+
+Defaults differ from ``simulate`` where a study needs it: ISMC, DIARC and LARC (LARC-1 and
+LARC-2: two learning trials on DIARC per sample), and the start-up blend on
+(:mod:`auvctl.startup`; ``--no-startup-blend`` turns it off).
+"""
 
 from __future__ import annotations
 
@@ -8,9 +13,15 @@ import sys
 
 from .. import results as files
 from ..errors import FieldError
-from ..montecarlo import run_montecarlo
-from ..report import montecarlo_table
-from ..spec import RunSpec
+from ..montecarlo import (
+    DIVERGED_AFTER,
+    DIVERGED_M,
+    LEARNING,
+    column_label,
+    run_montecarlo,
+)
+from ..report import table
+from ..spec import FIELD_DOC, RunSpec
 from .common import (
     Progress,
     add_output_arguments,
@@ -24,7 +35,11 @@ from .common import (
 NAME = "montecarlo"
 # The run-spec fields a study's base case takes (belief, start and phases are drawn).
 BASE_FIELDS = ("trajectory", "disturbance", "controller", "duration", "dt", "vehicle", "gains",
-               "sim_path")
+               "sim_path", "iterations", "base", "ilc_gains", "ilc_cutoff", "ilc_window",
+               "startup_blend", "startup_time")
+# The study's own defaults on top of RunSpec's (shown in --help).
+DEFAULTS = RunSpec(controller=("ismc", "diarc", LEARNING), iterations=2, startup_blend=True)
+WIDTH = 100        # the printed summary fits this many columns
 
 
 def register(sub) -> None:
@@ -33,8 +48,11 @@ def register(sub) -> None:
         description="Monte Carlo study on a paper case or your own trajectory/disturbance: "
                     "each sample draws a random belief (±10 %% inertia, ±30 %% other), random "
                     "disturbance phases and a ±1 m initial offset; every controller runs on "
-                    "the same samples.")
+                    "the same samples (LARC learns over trials of the same sample). Runs "
+                    "with |eta_1e| > 5 m after 100 s are counted as diverged, apart from "
+                    "errors.")
     add_run_arguments(p, BASE_FIELDS)
+    _show_study_defaults(p)
     p.add_argument("--path", dest="old_path", default=None, help=argparse.SUPPRESS)
     p.add_argument("--runs", default="100", help="number of samples (default 100)")
     p.add_argument("--seed", default="0", help="study seed (default 0)")
@@ -44,6 +62,16 @@ def register(sub) -> None:
     add_output_arguments(p, "folder for montecarlo.json, montecarlo_samples.csv and "
                             "montecarlo_box.png")
     p.set_defaults(func=run)
+
+
+def _show_study_defaults(p: argparse.ArgumentParser) -> None:
+    """The help of the flags whose study default differs from RunSpec's says so."""
+    shown = {"controller": ",".join(DEFAULTS.controller), "iterations": str(DEFAULTS.iterations)}
+    for action in p._actions:
+        if action.dest in shown:
+            action.help = f"{FIELD_DOC[action.dest]} (default {shown[action.dest]})"
+        elif action.dest == "startup_blend":
+            action.help = f"{FIELD_DOC['startup_blend']} (default on in Monte Carlo)"
 
 
 def _int(name: str, text: str, minimum: int) -> int:
@@ -68,17 +96,22 @@ def run(args: argparse.Namespace) -> int:
         warn_deprecated(NAME, "--path", "--sim-path")
         if not hasattr(args, "sim_path"):
             args.sim_path = args.old_path
-    spec = spec_from_args(args, RunSpec(controller=("ismc", "diarc")))
+    spec = spec_from_args(args, DEFAULTS)
     runs, seed = _int("runs", args.runs, 1), _int("seed", args.seed, 0)
     workers = _int("workers", args.workers, 1) if args.workers is not None else _default_workers()
     if args.scheduler is not None and "://" not in args.scheduler:
         raise FieldError("scheduler", args.scheduler, "must look like tcp://HOST:PORT")
     out_dir = check_out_dir(args.out) if args.out is not None else None
     built = spec.build()
+    controllers = [LEARNING if built.learns(k) else law for k, law in enumerate(built.laws)]
+    larc_base = next((law for k, law in enumerate(built.laws) if built.learns(k)), spec.base)
     bar = Progress(NAME, runs, unit="sample", quiet=args.quiet)
     try:
-        res = run_montecarlo(built.scenario, built.laws, runs=runs, seed=seed, workers=workers,
-                             scheduler=args.scheduler, progress=bar, path=spec.sim_path)
+        res = run_montecarlo(built.scenario, controllers, runs=runs, seed=seed, workers=workers,
+                             scheduler=args.scheduler, progress=bar, path=spec.sim_path,
+                             startup_blend=spec.startup_blend, startup_time=spec.startup_time,
+                             iterations=spec.iterations, ilc=spec.learning(),
+                             larc_base=larc_base)
     except ImportError as exc:
         raise FieldError("scheduler", args.scheduler, str(exc).splitlines()[0]) from None
     finally:
@@ -100,7 +133,68 @@ def run(args: argparse.Namespace) -> int:
             doc["written"] = written
         sys.stdout.write(files.to_json(doc) + "\n")
     else:
-        print(montecarlo_table(res))
+        print(format_table(res))
         if written:
             print("wrote " + ", ".join(written.values()))
     return 0
+
+
+# --------------------------------------------------------------------------- the printed table
+
+def _g(v: float) -> str:
+    return "inf" if v == float("inf") else f"{v:.4g}"
+
+
+def _wrap(head: str, items: list, width: int = WIDTH) -> list:
+    """``head`` then ``items`` joined by ", ", wrapped at ``width`` with an indent."""
+    lines, line = [], head
+    for k, item in enumerate(items):
+        piece = item + ("," if k < len(items) - 1 else "")
+        if len(line) + 1 + len(piece) > width and line.strip():
+            lines.append(line)
+            line = "    " + piece
+        else:
+            line = f"{line} {piece}" if line else piece
+    lines.append(line)
+    return lines
+
+
+def format_table(res) -> str:
+    """The printed summary of a Monte Carlo study (fits :data:`WIDTH` columns).
+
+    Total MAE and MSE (median, 95th percentile, worst) per column; ``errors``: runs stopped
+    by an exception (scored +inf); ``diverged``: finished runs with |η_1e| > 5 m after
+    100 s. Then the LARC-1 < DIARC < ISMC fraction, the pairwise wins, and the samples that
+    erred or diverged.
+    """
+    blend = res.info.get("startup_blend")
+    head = [f"Monte Carlo: {res.scenario.name}, {res.runs} samples, seed {res.seed}, "
+            f"{res.info.get('wall_s', 0):.1f} s",
+            "start-up blend: " + (f"on (initial path error removed over {blend:g} s, every "
+                                  "controller)" if blend else "off")]
+    rows = []
+    for c in res.controllers:
+        s = res.summary[c]
+        a, b = s["total_mae"], s["total_mse"]
+        rows.append([column_label(c), _g(a["median"]), _g(a["p95"]), _g(a["worst"]),
+                     _g(b["median"]), _g(b["p95"]), _g(b["worst"]), str(s["failed"]),
+                     str(s["diverged"])])
+    body = table(["controller", "median MAE", "p95 MAE", "worst MAE", "median MSE", "p95 MSE",
+                  "worst MSE", "errors", "diverged"], rows)
+    lines = head + [body,
+                    f"diverged: |eta_1e| > {DIVERGED_M:g} m after {DIVERGED_AFTER:g} s; "
+                    "errors: the run stopped (non-finite), scored as +inf"]
+    for name, frac in res.ordering.items():
+        lines.append(f"{name} (total MAE) in {100 * frac:.1f} % of samples")
+    labels = [column_label(c) for c in res.controllers]
+    if len(labels) > 1:
+        lines.append("row beats column (lower total MAE), % of samples:")
+        wins = [[column_label(a)] + ["—" if a == b else f"{100 * res.wins[a][b]:.0f}"
+                                     for b in res.controllers] for a in res.controllers]
+        lines.append(table([""] + labels, wins))
+    for kind, per in (("errors", res.failures), ("diverged", res.diverged)):
+        for c in res.controllers:
+            if per.get(c):
+                items = [str(entry[0]) for entry in per[c]]
+                lines += _wrap(f"{kind} {column_label(c)} ({len(items)}): samples", items)
+    return "\n".join(lines)

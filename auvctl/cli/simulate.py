@@ -13,6 +13,7 @@ the first step is simulated, and outputs are written only after every run succee
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 
 from .. import results as files
@@ -20,6 +21,7 @@ from ..errors import FieldError
 from ..ilc import LearningError, learn
 from ..report import format_report
 from ..simulator import simulate
+from ..startup import blend_info, blend_input
 from .common import (
     CONFIG_COMPATIBLE,
     FLAGS,
@@ -98,11 +100,17 @@ def run(args: argparse.Namespace) -> int:
     built = spec.build()
     out_dir = check_out_dir(args.out) if args.out is not None else None
     notes = list(built.notes) + (_compare_record(cfg, built) if cfg is not None else [])
+    spec = built.spec
+    # the start-up blend (auvctl.startup): T when applied, None when off or a paper start
+    startup = blend_info(built.scenario, spec.startup_time) if spec.startup_blend else None
+    if spec.startup_blend and startup is None:
+        notes.append("start-up blend not applied: trajectory and initial state are a paper "
+                     "case's (the paper's numbers are kept)")
+    blend = blend_input(built.scenario, startup) if startup is not None else None
     for w in notes:
         print(f"auvctl {NAME}: note: {w}", file=err)
 
     sc, results, learning, failure = built.scenario, [], [], None
-    spec = built.spec
     trials = [spec.iterations + 1 if built.learns(k) else 1 for k in range(len(built.laws))]
     bar = Progress(NAME, sum(trials), unit="run", quiet=args.quiet)
     try:
@@ -111,13 +119,19 @@ def run(args: argparse.Namespace) -> int:
             name = spec.controller[k]
             bar.set_label(f"{name} on {sc.name}")
             if not built.learns(k):
-                results.append(simulate(sc, law, strict=spec.strict, path=spec.sim_path,
-                                        progress=lambda d, n, b=done: bar(b + d / n)))
+                res = simulate(sc, law, ilc=blend, strict=spec.strict, path=spec.sim_path,
+                               progress=lambda d, n, b=done: bar(b + d / n),
+                               log_every=spec.log_every)
+                for note in res.info.get("notes", []):
+                    print(f"auvctl {NAME}: note: {note}", file=err)
+                results.append(dataclasses.replace(
+                    res, info={**res.info, "startup_blend": startup}))
                 continue
             try:
                 res = learn(sc, spec.iterations, base=law, ilc=spec.learning(),
                             init=built.ilc_init, strict=spec.strict, path=spec.sim_path,
-                            progress=lambda d, n, b=done: bar(b + d), name=name)
+                            progress=lambda d, n, b=done: bar(b + d), name=name,
+                            startup_time=startup)
             except LearningError as exc:     # keep and write the trials already done
                 res, failure = exc.result, exc
             learning.append(res)
@@ -135,7 +149,8 @@ def run(args: argparse.Namespace) -> int:
     written = []
     if out_dir is not None:
         use_agg()
-        config = files.make_config(built.spec, results, built.files, command=NAME)
+        config = files.make_config(built.spec, results, built.files, command=NAME,
+                                   extra={"startup_blend": startup})
         try:
             written = files.save_run(out_dir, results, config, learning=learning)
         except OSError as exc:
@@ -145,10 +160,14 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         doc = {"runs": summary["runs"], "case": summary["case"], "spec": built.spec.to_dict(),
                "out": str(out_dir) if out_dir is not None else None,
-               "files": [p.name for p in written], "notes": notes}
+               "files": [p.name for p in written], "notes": notes,
+               "startup_blend": startup}
         sys.stdout.write(files.to_json(doc) + "\n")
     else:
         print(format_report(summary, sc))
+        if startup is not None:
+            print(f"start-up blend: the initial path error is removed smoothly over "
+                  f"{startup:g} s (same for every controller; auvctl.startup)")
     sys.stdout.flush()
     if failure is not None:
         print(f"auvctl {NAME}: simulation failed: {one_line(failure)} (the {len(results)} "

@@ -1,0 +1,136 @@
+"""Start-up from off the path: remove the initial path error smoothly, the same for every law.
+
+A vehicle that starts beside its path at almost no speed (u(0) = 0.01 m/s) sees the whole
+initial offset at once: the FFC-LOS guidance (Eq. 13) asks for θ_LOS = atan(z_e/Δ_z), the
+kinematics law (Eq. 11) for q_d ≈ k2·θ_LOS (several rad/s with the frozen gains), and a
+dynamics law whose feedback acts on all of it saturates its torque. The remedy a practitioner
+uses is to *start the reference where the vehicle is* and bring it back to the path smoothly.
+
+auvctl does that through the path-frame shift the serial ILC already uses (Eq. 5: the
+kinematics law tracks the adjusted error η'_1e = η_1e − η_ILC, with η_ILC in {F}):
+
+    η_ILC,blend(t) = η_1e(0) · b(t),   b(t) = 1 − S(t/T),   S(s) = 10s³ − 15s⁴ + 6s⁵
+
+for 0 ≤ t ≤ T and 0 after, where η_1e(0) = R(θ_d(0), ψ_d(0))ᵀ(η_1(0) − η_1d(0)) is the
+initial error of Eq. 5 against the original reference and T is ``startup_time`` (default
+30 s). S is the quintic smooth step: b(0) = 1, b(T) = 0 and ḃ = b̈ = 0 at both ends, so the
+held input is C² and the Lie derivatives of the kinematics law (which take η̇_ILC and η̈_ILC)
+receive the exact rates
+
+    η̇_ILC,blend = η_1e(0)·ḃ,   ḃ = −30 s²(1 − s)²/T,
+    η̈_ILC,blend = η_1e(0)·b̈,   b̈ = −60 s(1 − s)(1 − 2s)/T².
+
+Every law therefore starts with zero adjusted position error, and the metrics (t ≥ 100 s)
+are still taken against the original reference. The blend is the same for every controller;
+angle errors are not blended (θ(0), ψ(0) are the scenario's).
+
+It is **off for the paper's cases**: whenever the trajectory is one of the paper's
+(:mod:`auvctl.reference`) and the initial state is the paper's for it
+(:data:`auvctl.scenarios.PAPER_INITIAL`, u(0) = 0.01 m/s), :func:`applies` is False and
+:func:`blend_input` returns None, so the paper's numbers never change. See docs/protocol.md.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .guidance import rotation_F
+from .scenarios import PAPER_INITIAL, Scenario
+from .simulator import ILC_ETA, ILC_ETA_DDOT, ILC_ETA_DOT, N_ILC
+
+__all__ = ["STARTUP_TIME", "applies", "blend_info", "blend_input", "initial_path_error",
+           "paper_start", "smooth_step"]
+
+STARTUP_TIME = 30.0      # s, default duration of the blend (well before the metrics' 100 s)
+
+
+def _paper_trajectory(scenario: Scenario) -> bool:
+    traj = scenario.trajectory
+    return (traj.name in PAPER_INITIAL
+            and getattr(traj.func, "__module__", "") == "auvctl.reference")
+
+
+def paper_start(scenario: Scenario) -> bool:
+    """True when trajectory and initial state are those of a paper case (any disturbance,
+    belief, duration or dt)."""
+    if not _paper_trajectory(scenario):
+        return False
+    x, y, z = PAPER_INITIAL[scenario.trajectory.name]
+    return tuple(scenario.x0) == (x, y, z, 0.0, 0.0, 0.01, 0.0, 0.0, 0.0, 0.0)
+
+
+def applies(scenario: Scenario) -> bool:
+    """Whether the start-up blend is used for ``scenario``: always, except when trajectory
+    and initial state are a paper case's (:func:`auvctl.paper.paper_case` implies that)."""
+    if not isinstance(scenario, Scenario):
+        raise ValueError(f"scenario must be a Scenario, got {type(scenario).__name__}")
+    return not paper_start(scenario)
+
+
+def initial_path_error(scenario: Scenario) -> np.ndarray:
+    """η_1e(0) = R(θ_d(0), ψ_d(0))ᵀ(η_1(0) − η_1d(0)), Eq. (5): (3,) along, cross, vertical, m.
+
+    The same rotation (:func:`auvctl.guidance.rotation_F`) and reference angles as the
+    simulator, so it equals a run's ``errors[0, 0:3]``.
+    """
+    traj = scenario.trajectory
+    pos_d = np.asarray(traj.position(0.0), dtype=float)
+    theta_d, psi_d, _ = (float(v) for v in traj.angles(0.0))
+    R = np.array(rotation_F(theta_d, psi_d), dtype=float)          # {F} -> {I}, Eq. (5)
+    return R.T @ (np.asarray(scenario.x0[0:3], dtype=float) - pos_d)
+
+
+def smooth_step(t, T: float):
+    """b(t), ḃ(t), b̈(t) of the blend: 1 → 0 over [0, T] by the quintic smooth step, C²."""
+    T = _check_time(T)
+    s = np.clip(np.asarray(t, dtype=float) / T, 0.0, 1.0)
+    b = 1.0 - s ** 3 * (10.0 - 15.0 * s + 6.0 * s ** 2)
+    bd = -30.0 * s ** 2 * (1.0 - s) ** 2 / T
+    bdd = -60.0 * s * (1.0 - s) * (1.0 - 2.0 * s) / T ** 2
+    return b, bd, bdd
+
+
+def _check_time(T) -> float:
+    if isinstance(T, bool) or not isinstance(T, (int, float, np.integer, np.floating)) \
+            or not math.isfinite(T) or T <= 0:
+        raise ValueError(f"startup_time must be a finite number > 0 (s), got {T!r}")
+    return float(T)
+
+
+def blend_input(scenario: Scenario, startup_time: float = STARTUP_TIME) -> np.ndarray | None:
+    """The held (n, 9) input [η_ILC, η̇_ILC, η̈_ILC] of the start-up blend, or None.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    startup_time : float
+        T, s: the blend reaches zero (with zero rate and acceleration) at t = T.
+
+    Returns
+    -------
+    (n, 9) array, or None when :func:`applies` is False (a paper case's start).
+        Columns laid out as :data:`auvctl.simulator.ILC_ETA`, ``ILC_ETA_DOT``,
+        ``ILC_ETA_DDOT``; add a learned input to it (they are both path-frame shifts).
+    """
+    T = _check_time(startup_time)
+    if not applies(scenario):
+        return None
+    e0 = initial_path_error(scenario)
+    t = np.arange(scenario.n_steps) * scenario.dt
+    b, bd, bdd = smooth_step(t, T)
+    out = np.zeros((scenario.n_steps, N_ILC))
+    out[:, ILC_ETA] = b[:, None] * e0[None, :]
+    out[:, ILC_ETA_DOT] = bd[:, None] * e0[None, :]
+    out[:, ILC_ETA_DDOT] = bdd[:, None] * e0[None, :]
+    return out
+
+
+def blend_info(scenario: Scenario, startup_time: float | None) -> float | None:
+    """What a result states: T (s) when a blend over T was applied to ``scenario``, else None
+    (not asked for, or a paper case's start)."""
+    if startup_time is None:
+        return None
+    T = _check_time(startup_time)
+    return T if applies(scenario) else None
