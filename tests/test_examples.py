@@ -86,3 +86,9 @@ def test_ilc_convergence_analysis_quick(tmp_path):
     assert p.returncode == 0, p.stderr
     cert = json.loads((tmp_path / "a" / "certificate.json").read_text())["certificate"]
     assert cert["holds"] is True and 0 < cert["sup"] < 1
+
+
+def test_montecarlo_startup_quick(tmp_path):
+    p = run("montecarlo_startup.py", "--quick", "--workers", "1", cwd=tmp_path)
+    assert p.returncode == 0, p.stderr
+    assert "diverged" in p.stdout
