@@ -54,6 +54,7 @@ API_MODULES: list[tuple[str, str]] = [
     ("auvctl.spec", "the one run specification"),
     ("auvctl.ilc", "serial iterative learning over trials"),
     ("auvctl.frequency", "ILC design and convergence certificate"),
+    ("auvctl.ilc_methods", "learning beyond the paper: model-based, gradient, robust"),
     ("auvctl.montecarlo", "Monte Carlo comparisons"),
     ("auvctl.paper", "the paper's cases and published numbers"),
     ("auvctl.reproduce", "the paper's four cases"),
