@@ -91,7 +91,8 @@ def add_run_arguments(p: argparse.ArgumentParser, fields=None) -> None:
             p.add_argument(flag, "--controllers", dest=name, default=S, metavar="NAME[,NAME]",
                            help=help_)
         else:
-            p.add_argument(flag, dest=name, default=S, metavar=METAVARS[name], help=help_)
+            p.add_argument(flag, dest=name, default=S, help=help_,
+                           metavar=METAVARS.get(name, name.upper()))
 
 
 def add_output_arguments(p: argparse.ArgumentParser, out_help: str) -> None:

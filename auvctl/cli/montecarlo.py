@@ -33,10 +33,11 @@ from .common import (
 )
 
 NAME = "montecarlo"
-# The run-spec fields a study's base case takes (belief, start and phases are drawn).
-BASE_FIELDS = ("trajectory", "disturbance", "controller", "duration", "dt", "vehicle", "gains",
-               "sim_path", "iterations", "base", "ilc_gains", "ilc_cutoff", "ilc_window",
-               "startup_blend", "startup_time")
+# Every run-spec field reaches a study's base case except those a study draws or fixes per
+# sample (belief seed, start, strictness, a resumed feedforward, the stored-series rate): a
+# field added to RunSpec reaches Monte Carlo with no edit here.
+PER_SAMPLE = ("deviation", "seed", "initial", "strict", "ilc_init", "log_dt")
+BASE_FIELDS = tuple(f for f in RunSpec.fields() if f not in PER_SAMPLE)
 # The study's own defaults on top of RunSpec's (shown in --help).
 DEFAULTS = RunSpec(controller=("ismc", "diarc", LEARNING), iterations=2, startup_blend=True)
 WIDTH = 100        # the printed summary fits this many columns
