@@ -38,7 +38,7 @@ from dataclasses import dataclass, field
 
 import casadi as ca
 import numpy as np
-from scipy import signal
+from scipy import linalg, signal
 
 from . import controllers as ctrl_mod
 from . import disturbance as dist_mod
@@ -317,17 +317,28 @@ class Linearization:
     def response(self, omega) -> np.ndarray:
         """C(jω) of the shift with its derivatives, shape (nω, 3, 3):
         G_0 + jω G_1 + (jω)² G_2 with G(e^{jωdt}) = Cm (e^{jωdt} I − A)^{-1} B."""
+        # One complex Schur form A = Z T Zᴴ (backward stable, fine for A's repeated unit
+        # eigenvalues), then a triangular solve per frequency: O(n²) instead of an O(n³) LU,
+        # which also keeps multithreaded BLAS out of the loop (it thrashed on 2 shared cores).
         omega = np.atleast_1d(np.asarray(omega, dtype=float))
-        nz = self.A.shape[0]
+        T, Z = self._schur()
+        ZB = Z.conj().T @ self.B
+        CZ = self.Cm @ Z
         out = np.empty((omega.size, 3, 3), dtype=complex)
-        eye = np.eye(nz)
-        Cm = self.Cm
+        diag = np.diag_indices(T.shape[0])
+        M = -T.copy()
         for i, w in enumerate(omega):
             zk = np.exp(1j * w * self.dt)
-            G = Cm @ np.linalg.solve(zk * eye - self.A, self.B)
+            M[diag] = zk - T[diag]
+            G = CZ @ linalg.solve_triangular(M, ZB, check_finite=False)
             s = 1j * w
             out[i] = G[:, 0:3] + s * G[:, 3:6] + s * s * G[:, 6:9]
         return out
+
+    def _schur(self):
+        if getattr(self, "_schur_form", None) is None:
+            self._schur_form = linalg.schur(self.A, output="complex")
+        return self._schur_form
 
     def frd(self, omega):
         """``control.FrequencyResponseData`` of C(jω) (3×3) on ``omega`` (rad/s)."""

@@ -22,16 +22,22 @@ import math
 from typing import Sequence
 
 import numpy as np
+from scipy.ndimage import maximum_filter1d
 
 from .frequency import AXES as PATH_AXES
 from .frequency import OMEGA_DIST
 from .metrics import AXES, T_START, errors_in_units
+from .paper import CASES, paper_tables
 from .params import FIELD_TEX, FIELD_UNITS, LUMPED, AUVParams, Belief, lumped
 
 MAX_POINTS = 10_000
 
 # Colours by controller name (fallback: the default cycle).
 COLOURS = {"larc": "tab:red", "diarc": "tab:blue", "ismc": "tab:green"}
+# LARC by learning trial: trial 0 (the base law alone), LARC-1, LARC-2, …
+LEARNING_COLOURS = ("tab:gray", "tab:red", "tab:purple", "tab:orange", "tab:brown")
+TUBE_WINDOW = 21.0        # s: one period of the disturbance line ω0 = 0.3 rad/s
+STARTUP_SPAN = 1.5        # the start-up panels show 0 ≤ t ≤ 1.5·t_min (150 s)
 REFERENCE_STYLE = {"color": "black", "linestyle": "--", "linewidth": 1.2}
 
 # Eq. 21's entries as (TeX symbol, SI unit), derived from params.LUMPED: θ1 = [m22, m33, Xu,
@@ -64,12 +70,20 @@ def _as_list(results) -> list:
 
 
 def _label(result) -> str:
+    """ISMC, DIARC; LARC-k after k learning trials (the paper's column names)."""
     name = str(result.controller).upper()
-    return f"{name} (iteration {result.iteration})" if getattr(result, "iteration", 0) else name
+    it = int(getattr(result, "iteration", 0))
+    if name == "LARC":
+        return f"LARC-{it}"
+    return f"{name} (iteration {it})" if it else name
 
 
 def _colour(result, i: int):
-    return COLOURS.get(str(result.controller).lower(), f"C{i % 10}")
+    name = str(result.controller).lower()
+    if name == "larc":
+        k = int(getattr(result, "iteration", 1))
+        return LEARNING_COLOURS[min(k, len(LEARNING_COLOURS) - 1)]
+    return COLOURS.get(name, f"C{i % 10}")
 
 
 def _step(n: int, max_points: int) -> int:
@@ -155,39 +169,77 @@ def _window_note(results, t_min: float) -> str:
 
 # --------------------------------------------------------------------------- figures
 
-def trajectory_3d(results, trajectory, ax=None, fig=None, max_points: int = MAX_POINTS):
+def _reference_points(trajectory, t: np.ndarray) -> np.ndarray:
+    """The reference η_1d at times ``t``: from a Trajectory (or Scenario), or an (n, 3)
+    array already sampled at those times (as read back from a saved dataset)."""
+    if _is_array(trajectory):
+        return np.asarray(trajectory, dtype=float)
+    trajectory = getattr(trajectory, "trajectory", trajectory)
+    if not hasattr(trajectory, "position"):
+        raise ValueError(f"trajectory must be a Trajectory, a Scenario or an (n, 3) array of "
+                         f"reference positions, got {type(trajectory).__name__}")
+    return np.asarray(trajectory.position(t))
+
+
+def _is_array(x) -> bool:
+    return isinstance(x, np.ndarray) or (isinstance(x, (list, tuple)) and np.ndim(x) == 2)
+
+
+def trajectory_3d(results, trajectory, ax=None, fig=None, max_points: int = MAX_POINTS,
+                  tube: bool = True, t_min: float = T_START):
     """Reference path against each controller's path in 3-D (cf. the paper's Figure 3).
+
+    At the scale of the path (100 m) the controllers' paths overlap (their errors are cm), so
+    without ``ax`` the figure adds two panels that tell them apart: the *error tube*, the
+    cross-section of the path-frame error (y_e cross-track against z_e vertical, Eq. 5) for
+    t ≥ ``t_min``, and the distance from the reference |η_1e| against time on a log scale,
+    with the line t = ``t_min`` where the metrics start.
 
     Parameters
     ----------
     results : SimResult or sequence of SimResult
         Runs on the same case.
-    trajectory : auvctl.reference.Trajectory or Scenario
-        The original reference η_1d(t) (a Scenario's ``trajectory`` is used).
+    trajectory : auvctl.reference.Trajectory, Scenario or (n, 3) array
+        The original reference η_1d(t) (a Scenario's ``trajectory`` is used); an array holds
+        the reference at the longest result's sample times.
     ax : 3-D Axes, optional
+        Draw only the 3-D view there.
     fig : Figure, optional
+    tube : bool
+        Add the error-tube and distance panels (ignored with ``ax``).
+    t_min : float
+        Start of the metrics window, s (the tube shows t ≥ t_min).
 
     Returns
     -------
     fig : matplotlib.figure.Figure
-        One 3-D Axes: one line for the reference, one per result. The z axis (positive
-        down, NED) is inverted so that depth increases downwards.
+        The 3-D Axes first (one line for the reference, one per result; z, positive down
+        in NED, inverted so that depth increases downwards), then the tube and distance
+        Axes.
     """
     results = _as_list(results)
-    trajectory = getattr(trajectory, "trajectory", trajectory)
-    if not hasattr(trajectory, "position"):
-        raise ValueError(f"trajectory must be a Trajectory or a Scenario, got "
-                         f"{type(trajectory).__name__}")
+    longest = max(results, key=lambda r: r.t[-1])
+    extra = []
     if ax is None:
-        fig = _new_figure(fig, (7.5, 6.0))
-        ax = fig.add_subplot(projection="3d")
+        fig = _new_figure(fig, (12.0, 6.2) if tube else (7.5, 6.0))
+        if tube:
+            grid = fig.add_gridspec(2, 2, width_ratios=(1.55, 1.0))
+            ax = fig.add_subplot(grid[:, 0], projection="3d")
+            extra = [fig.add_subplot(grid[0, 1]), fig.add_subplot(grid[1, 1])]
+        else:
+            ax = fig.add_subplot(projection="3d")
     elif not hasattr(ax, "zaxis"):
         raise ValueError("trajectory_3d needs a 3-D Axes (projection='3d')")
     fig = ax.figure
-    longest = max(results, key=lambda r: r.t[-1])
     k = _step(len(longest.t), max_points)
-    t_ref = np.append(longest.t[::k], longest.t[-1])
-    ref = np.asarray(trajectory.position(t_ref))
+    if _is_array(trajectory):
+        ref_all = _reference_points(trajectory, longest.t)
+        if ref_all.shape != (len(longest.t), 3):
+            raise ValueError(f"a reference array must have shape ({len(longest.t)}, 3) (one "
+                             f"row per sample of the longest result), got {ref_all.shape}")
+        ref = np.vstack([ref_all[::k], ref_all[-1:]])
+    else:
+        ref = _reference_points(trajectory, np.append(longest.t[::k], longest.t[-1]))
     ax.plot(ref[:, 0], ref[:, 1], ref[:, 2], label="reference", **REFERENCE_STYLE)
     for i, r in enumerate(results):
         k = _step(len(r.t), max_points)
@@ -202,15 +254,72 @@ def trajectory_3d(results, trajectory, ax=None, fig=None, max_points: int = MAX_
     if not ax.zaxis_inverted():
         ax.invert_zaxis()
     ax.legend(loc="upper left", fontsize="small")
-    ax.set_title(f"Trajectory tracking — {case_title(results[0].scenario)}", fontsize="medium")
+    title = f"Trajectory tracking — {case_title(results[0].scenario)}"
+    if extra:
+        _error_tube(results, extra[0], extra[1], t_min, max_points)
+        fig.suptitle(title, fontsize="medium")
+    else:
+        ax.set_title(title, fontsize="medium")
     return fig
 
 
+def _error_tube(results, ax_tube, ax_dist, t_min: float, max_points: int) -> None:
+    """The cross-section of the path-frame error (y_e, z_e) after ``t_min`` and |η_1e| over
+    time (log scale), one colour per result."""
+    for i, r in enumerate(results):
+        col = _colour(r, i)
+        mask = _window(r.t, t_min)
+        k = _step(int(mask.sum()), max_points)
+        e = r.errors[mask][::k]
+        ax_tube.plot(100 * e[:, 1], 100 * e[:, 2], color=col, linewidth=0.5, alpha=0.75,
+                     label=_label(r))
+        dist = np.linalg.norm(r.errors[:, 0:3], axis=1)
+        if len(r.t) > 1:        # the tube's radius: max |η_1e| over a sliding window
+            w = max(1, int(round(TUBE_WINDOW / (r.t[1] - r.t[0]))))
+            dist = maximum_filter1d(dist, size=w, mode="nearest")
+        k = _step(len(r.t), max_points)
+        ax_dist.semilogy(r.t[::k], np.maximum(dist[::k], 1e-6), color=col, linewidth=1.2)
+    ax_tube.plot([0], [0], "k+", markersize=10)
+    ax_tube.set_aspect("equal", adjustable="datalim")
+    ax_tube.invert_yaxis()                                # z_e positive down
+    ax_tube.set_xlabel(r"cross-track $y_e$ [cm]")
+    ax_tube.set_ylabel(r"vertical $z_e$ [cm] (down)")
+    ax_tube.set_title(f"error tube: path-frame cross-section, {_window_note(results, t_min)}",
+                      fontsize="small")
+    ax_tube.grid(True, alpha=0.3)
+    ax_tube.legend(loc="upper right", fontsize="x-small")
+    ax_dist.axvline(t_min, color="0.3", linestyle=":", linewidth=1.0)
+    ax_dist.text(t_min, 0.97, f" t = {t_min:g} s: metrics start", fontsize="x-small",
+                 color="0.3", va="top", transform=ax_dist.get_xaxis_transform())
+    ax_dist.set_xlabel("t [s]")
+    ax_dist.set_ylabel(r"$|\eta_{1e}|$ [m]")
+    ax_dist.set_title(f"tube radius: max distance from the reference over {TUBE_WINDOW:g} s",
+                      fontsize="small")
+    ax_dist.grid(True, which="both", alpha=0.3)
+
+
 def _error_panels(results, ax, fig, t_min, max_points, columns, labels, figsize, title,
-                  to_units):
-    """Stacked panels, one per error column, one line per result, for t ≥ ``t_min``."""
+                  to_units, startup: bool = True):
+    """Stacked panels, one per error column, one line per result, for t ≥ ``t_min``; with
+    ``startup`` (and no ``ax``) a narrow left column shows 0 ≤ t ≤ 1.5·t_min on its own
+    scale, the part before ``t_min`` shaded and the line t = ``t_min`` marked."""
     results = _as_list(results)
-    fig, axes = _axes(ax, fig, len(columns), figsize, sharex=True)
+    if ax is not None or not startup:
+        fig, axes = _axes(ax, fig, len(columns), figsize, sharex=True)
+        left = []
+    else:
+        # the metrics-window panels are created first, so fig.axes[:n] are them (as
+        # without the start-up column) and fig.axes[n:] the start-up panels
+        fig = _new_figure(fig, (figsize[0] + 3.5, figsize[1]))
+        n = len(columns)
+        grid = fig.add_gridspec(n, 2, width_ratios=(1.0, 2.6))
+        axes, left = [], []
+        for i in range(n):
+            axes.append(fig.add_subplot(grid[i, 1], sharex=axes[0] if axes else None))
+        for i in range(n):
+            left.append(fig.add_subplot(grid[i, 0], sharex=left[0] if left else None))
+        for a in axes[:-1] + left[:-1]:
+            a.tick_params(labelbottom=False)
     for i, r in enumerate(results):
         mask = _window(r.t, t_min)
         k = _step(int(mask.sum()), max_points)
@@ -218,46 +327,73 @@ def _error_panels(results, ax, fig, t_min, max_points, columns, labels, figsize,
         for a, j in zip(axes, columns, strict=True):
             a.plot(r.t[mask][::k], e[:, j], color=_colour(r, i), linewidth=0.9,
                    label=_label(r))
+        if left:
+            early = r.t <= STARTUP_SPAN * t_min + 1e-9
+            k = _step(int(early.sum()), max_points)
+            e = to_units(r.errors[early][::k])
+            for a, j in zip(left, columns, strict=True):
+                a.plot(r.t[early][::k], e[:, j], color=_colour(r, i), linewidth=0.9)
     for a, lab in zip(axes, labels, strict=True):
         a.set_ylabel(lab)
         a.grid(True, alpha=0.3)
     axes[-1].set_xlabel("t [s]")
-    axes[0].legend(loc="upper right", fontsize="small", ncol=len(results))
-    fig.suptitle(f"{title}, {_window_note(results, t_min)} — "
-                 f"{case_title(results[0].scenario)}", fontsize="medium")
+    axes[0].legend(loc="upper right", fontsize="small", ncol=min(len(results), 4))
+    note = _window_note(results, t_min)
+    if left:
+        for a in left:
+            a.axvspan(0.0, t_min, color="0.85", alpha=0.5, linewidth=0)
+            a.axvline(t_min, color="0.3", linestyle=":", linewidth=1.0)
+            a.grid(True, alpha=0.3)
+        left[0].set_title(f"start-up (shaded: t < {t_min:g} s, not in the metrics)",
+                          fontsize="small")
+        left[-1].set_xlabel("t [s]")
+        axes[0].set_title(f"{note}: the metrics window, on its own scale", fontsize="small")
+        fig.suptitle(f"{title} — {case_title(results[0].scenario)}", fontsize="medium")
+    else:
+        fig.suptitle(f"{title}, {note} — {case_title(results[0].scenario)}",
+                     fontsize="medium")
     return fig
 
 
 def position_errors(results, ax=None, fig=None, t_min: float = T_START,
-                    max_points: int = MAX_POINTS):
+                    max_points: int = MAX_POINTS, startup: bool = True):
     """x_e, y_e, z_e (path frame, Eq. 5) against time for t ≥ ``t_min`` (cf. Figure 4).
+
+    With ``startup`` (and no ``ax``), a narrow column on the left shows the start-up,
+    0 ≤ t ≤ 1.5·t_min, on its own scale, with t < ``t_min`` shaded and the line t = ``t_min``
+    (where the metrics start) marked.
 
     Returns
     -------
-    Figure with 3 stacked Axes (along-track, cross-track, vertical), one line per result.
+    Figure: ``fig.axes[:3]`` the stacked metrics-window Axes (along-track, cross-track,
+    vertical), one line per result; with ``startup``, ``fig.axes[3:]`` the start-up Axes.
     """
     labels = (r"$x_e$ (along-track) [m]", r"$y_e$ (cross-track) [m]",
               r"$z_e$ (vertical) [m]")
     return _error_panels(results, ax, fig, t_min, max_points, (0, 1, 2), labels, (8.0, 6.5),
-                         "Position tracking errors", lambda e: e)
+                         "Position tracking errors", lambda e: e, startup)
 
 
 def angle_errors(results, ax=None, fig=None, t_min: float = T_START,
-                 max_points: int = MAX_POINTS):
+                 max_points: int = MAX_POINTS, startup: bool = True):
     """θ_e and ψ_e (Eq. 9) in degrees, wrapped to (−180°, 180°], for t ≥ ``t_min`` (Figure 5).
+
+    ``startup`` as in :func:`position_errors`.
 
     Returns
     -------
-    Figure with 2 stacked Axes (θ_e, ψ_e), one line per result.
+    Figure: ``fig.axes[:2]`` the stacked metrics-window Axes (θ_e, ψ_e), one line per result;
+    with ``startup``, ``fig.axes[2:]`` the start-up Axes.
     """
     return _error_panels(results, ax, fig, t_min, max_points, (3, 4),
                          (r"$\theta_e$ [deg]", r"$\psi_e$ [deg]"), (8.0, 5.0), "Angle errors",
-                         lambda e: _break_wraps(errors_in_units(e)))
+                         lambda e: _break_wraps(errors_in_units(e)), startup)
 
 
 def _tau_max(limits, result) -> tuple:
     if limits is None:
-        limits = result.scenario.limits
+        sc = result.scenario
+        limits = sc.get("limits") if isinstance(sc, dict) else sc.limits
     if isinstance(limits, dict):
         limits = limits.get("tau_max")
     tm = getattr(limits, "tau_max", limits)
@@ -306,6 +442,33 @@ def control_inputs(result, limits=None, ax=None, fig=None, max_points: int = MAX
     axes[-1].set_xlabel("t [s]")
     axes[0].legend(loc="upper right", fontsize="small", ncol=2)
     fig.suptitle(f"Control inputs, {_label(r)} — {case_title(r.scenario)}", fontsize="medium")
+    return fig
+
+
+def control_inputs_compare(results, limits=None, fig=None, max_points: int = MAX_POINTS):
+    """Control inputs of several runs side by side, (a), (b), … (cf. the paper's Figure 6:
+    (a) LARC, (b) DIARC; Figure 18: (a) LARC-1, (b) LARC-2), each column as
+    :func:`control_inputs`.
+
+    Returns
+    -------
+    Figure with 3 × len(results) Axes, column by column.
+    """
+    results = _as_list(results)
+    n = len(results)
+    fig = _new_figure(fig, (5.2 * n, 6.5))
+    grid = fig.add_gridspec(3, n)
+    for c, r in enumerate(results):
+        col = [fig.add_subplot(grid[0, c])]
+        col += [fig.add_subplot(grid[i, c], sharex=col[0]) for i in (1, 2)]
+        control_inputs(r, limits, ax=col, max_points=max_points)
+        col[0].set_title(f"({chr(ord('a') + c)}) {_label(r)}", fontsize="medium")
+        for a in col[:-1]:
+            a.tick_params(labelbottom=False)
+        if c:
+            for a in col:
+                a.set_ylabel("")
+    fig.suptitle(f"Control inputs — {case_title(results[0].scenario)}", fontsize="medium")
     return fig
 
 
@@ -412,6 +575,76 @@ def standard_figures(results: Sequence, scenario) -> dict:
     return figs
 
 
+PAPER_FIGURE_KINDS = ("trajectory_3d", "position_errors", "angle_errors", "control_inputs")
+
+
+def paper_figure_numbers(case: str) -> dict:
+    """{kind: the paper's figure number} of a paper case: Figures 3–6 for combined-d1,
+    7–10 combined-d2, 11–14 helical-d1, 15–18 helical-d2 (Section 4)."""
+    names = list(CASES)
+    if case not in names:
+        raise ValueError(f"case: {case!r}: not a paper case; allowed: {', '.join(names)}")
+    first = 3 + 4 * names.index(case)
+    return {kind: first + k for k, kind in enumerate(PAPER_FIGURE_KINDS)}
+
+
+def paper_runs(results: Sequence, case: str | None) -> tuple:
+    """The runs the paper's figures of ``case`` show, and the pair of its control-input
+    figure: every plain law and the LARC columns of the case's table (Tables 1–3: LARC after
+    one learning trial; Table 4: LARC-1 and LARC-2), LARC-0 (the base law alone) left out.
+    Control inputs: (a) LARC, (b) DIARC; Table 4 (Figure 18): (a) LARC-1, (b) LARC-2."""
+    results = _as_list(results)
+    table = paper_tables().get(CASES[case][2], {}) if case in CASES else {}
+    larc_its = [k for k in (1, 2) if f"LARC-{k}" in table] or [1]
+    shown = [r for r in results if str(r.controller).lower() != "larc"
+             or int(r.iteration) in larc_its]
+    larc = [r for r in shown if str(r.controller).lower() == "larc"]
+    diarc = [r for r in shown if str(r.controller).lower() == "diarc"]
+    pair = larc[:2] if len(larc) >= 2 else (larc + diarc)[:2]
+    return shown, (pair or shown[:1])
+
+
+def paper_figures(results: Sequence, scenario, reference=None, case: str | None = None,
+                  learning=None, others: dict | None = None, paper: dict | None = None,
+                  lazy: bool = False) -> dict:
+    """The paper's figures of one case as {file stem: Figure}: ``figNN_trajectory_3d``,
+    ``figNN_position_errors``, ``figNN_angle_errors``, ``figNN_control_inputs`` (NN the
+    paper's number, :func:`paper_figure_numbers`; stems without it for a case that is not
+    the paper's), and ``learning_curve`` when ``learning`` is given.
+
+    Parameters
+    ----------
+    results : sequence of SimResult (or results read back from a file)
+    scenario : Scenario or dict
+        The case (its ``to_dict()`` record works: names and input limits are taken from it).
+    reference : (n, 3) array, optional
+        The reference at the longest result's sample times; default from
+        ``scenario.trajectory``.
+    case : str, optional
+        The paper case name; default ``scenario``'s name.
+    learning : ILCResult or sequence of trial results, optional
+    others, paper : dict, optional
+        Drawn on the learning curve (:func:`learning_curve` ``reference`` and ``paper``).
+    lazy : bool
+        Return {stem: zero-argument callable that draws the figure} instead, so that a
+        writer can draw, save and close one figure at a time.
+    """
+    name = case or (scenario.get("name") if isinstance(scenario, dict) else scenario.name)
+    numbers = paper_figure_numbers(name) if name in CASES else {}
+    stem = {k: (f"fig{numbers[k]:02d}_{k}" if numbers else k) for k in PAPER_FIGURE_KINDS}
+    shown, pair = paper_runs(results, name)
+    limits = scenario.get("limits") if isinstance(scenario, dict) else scenario.limits
+    ref = reference if reference is not None else scenario.trajectory
+    figs = {stem["trajectory_3d"]: lambda: trajectory_3d(shown, ref),
+            stem["position_errors"]: lambda: position_errors(shown),
+            stem["angle_errors"]: lambda: angle_errors(shown),
+            stem["control_inputs"]: lambda: control_inputs_compare(pair, limits)}
+    if learning is not None:
+        figs["learning_curve"] = lambda: learning_curve(learning, reference=others,
+                                                        paper=paper)
+    return figs if lazy else {k: draw() for k, draw in figs.items()}
+
+
 def result_tags(results: Sequence) -> list:
     """File-name tags, unique per result: the controller, with ``_it<k>`` for iterations
     k > 0 and a counter for repeats."""
@@ -479,39 +712,78 @@ AXIS_LABELS = {"x": r"$x_e$ (m)", "y": r"$y_e$ (m)", "z": r"$z_e$ (m)",
 SIGNAL_LABELS = (r"$s_{ILC}$ (m)", r"$h_{ILC}$ (m)", r"$e_{ILC}$ (m)")
 
 
-def _learning_title(result) -> str:
-    name = getattr(result.scenario, "name", "scenario")
-    base = result.base.upper()
+def _learning_title(result, base=None) -> str:
+    sc = getattr(result, "scenario", None)
+    name = sc.get("name", "scenario") if isinstance(sc, dict) else getattr(sc, "name", "scenario")
+    base = str(base or getattr(result, "base", "diarc")).upper()
     return f"serial learning on {base}, {name}"
 
 
-def learning_curve(ilc_result, ax=None, fig=None):
+def _learning_rows(ilc_result) -> list:
+    """[{"iteration", "total_mae", "mae_<axis>", …}] from an ILCResult or a sequence of trial
+    results (SimResults or results read back from a file) that carry ``metrics``."""
+    if hasattr(ilc_result, "metrics_table"):
+        return ilc_result.metrics_table()
+    rows = []
+    for r in _as_list(ilc_result):
+        m = r.metrics
+        row = {"iteration": int(r.iteration),
+               "total_mae": m.total_mae if m else float("nan"),
+               "total_mse": m.total_mse if m else float("nan")}
+        for a in AXES:
+            row[f"mae_{a}"] = m.mae[a] if m else float("nan")
+            row[f"mse_{a}"] = m.mse[a] if m else float("nan")
+        rows.append(row)
+    return rows
+
+
+def learning_curve(ilc_result, ax=None, fig=None, base=None, reference: dict | None = None,
+                   paper: dict | None = None):
     """Total MAE and each axis's MAE (t ≥ 100 s) against iteration, log y scale.
 
     Parameters
     ----------
-    ilc_result : ILCResult
+    ilc_result : ILCResult or sequence of trial results
+        Trials 0..k of one learning run (trial 0: the base law alone); results read back
+        from a saved folder work too.
     ax : Axes, optional
     fig : Figure, optional
+    base : str, optional
+        Name of the base law for the title (default ``ilc_result.base``, else DIARC).
+    reference : dict, optional
+        {label: total MAE} drawn as horizontal lines (e.g. the other controllers of the case).
+    paper : dict, optional
+        {iteration: the paper's total MAE} drawn as crosses.
 
     Returns
     -------
     matplotlib.figure.Figure
     """
-    fig, (a,) = _axes(ax, fig, 1, (6.0, 4.0))
-    rows = ilc_result.metrics_table()
+    fig, (a,) = _axes(ax, fig, 1, (6.4, 4.2))
+    rows = _learning_rows(ilc_result)
     it = [r["iteration"] for r in rows]
     a.plot(it, [r["total_mae"] for r in rows], "k-o", lw=2, label="total")
     for name in AXES:
         a.plot(it, [r[f"mae_{name}"] for r in rows], "-o", ms=3, lw=1,
                label=AXIS_LABELS[name])
+    styles = iter(((0, (4, 2)), (0, (1, 1.5)), (0, (6, 2, 1, 2)), (0, (2, 3))))
+    for label, value in (reference or {}).items():
+        if value is not None and np.isfinite(value):
+            a.axhline(value, color="0.35", lw=1, ls=next(styles, "--"),
+                      label=f"{label} (total)")
+    marks = {int(k): v for k, v in (paper or {}).items() if v is not None}
+    if marks:
+        a.plot(list(marks), list(marks.values()), "x", color="black", ms=9, mew=2,
+               label="paper, total")
     a.set_yscale("log")
-    a.set_xlabel("iteration")
+    a.set_xlabel("iteration (trial 0: the base law alone)")
     a.set_ylabel("MAE (m, °)")
     a.set_xticks(it)
     a.grid(True, which="both", alpha=0.3)
-    a.legend(fontsize="small", ncol=2)
-    a.set_title(_learning_title(ilc_result), fontsize="medium")
+    a.legend(fontsize="x-small", ncol=2, loc="best")
+    first = ilc_result.trials[0] if hasattr(ilc_result, "trials") else _as_list(ilc_result)[0]
+    a.set_title(_learning_title(first if not hasattr(ilc_result, "base") else ilc_result,
+                                base), fontsize="medium")
     return fig
 
 

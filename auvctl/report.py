@@ -3,7 +3,9 @@ the paper-cases summary and the Monte Carlo table. Pure formatting of results.""
 
 from __future__ import annotations
 
-from .paper import paper_table_key, paper_values
+import textwrap
+
+from .paper import CASES, paper_table_key, paper_tables, paper_values
 from .plots import case_title
 
 ROWS = (("Total MAE", "total_mae", None), ("Total MSE", "total_mse", None),
@@ -101,9 +103,10 @@ def format_report(summary: dict, scenario) -> str:
         for r in runs:
             v = r["violations"].get(key, {})
             row.append("none" if not v.get("count") else
-                       f"{v['count']} (first t = {v['first_t']:.2f} s)")
+                       f"{v['count']} from {v['first_t']:.2f} s")
         rows.append(row)
-    out += ["", "Bound violations (samples beyond the bound, recorded; --strict stops on them):",
+    out += ["", "Bound violations (samples beyond the bound from the first time; recorded, "
+            "--strict stops on them):",
             table(["Bound"] + names, rows)]
     tm = lim.tau_max
     sat = (f"τ1 ∈ [0, {tm[0]:g}] N", f"|τ2| ≤ {tm[1]:g} N·m", f"|τ3| ≤ {tm[2]:g} N·m")
@@ -136,45 +139,167 @@ def paper_columns(results) -> dict:
     return out
 
 
-RATIOS = (("DIARC/ISMC", "DIARC", "ISMC"), ("LARC-1/DIARC", "LARC-1", "DIARC"),
-          ("LARC-1/ISMC", "LARC-1", "ISMC"), ("LARC-2/DIARC", "LARC-2", "DIARC"),
-          ("LARC-2/LARC-1", "LARC-2", "LARC-1"))
+# --------------------------------------------------------------------------- Tables 1–4
+
+TABLE_COLUMNS = {"table4": ("LARC-2", "LARC-1", "DIARC", "ISMC")}
+DEFAULT_COLUMNS = ("LARC", "DIARC", "ISMC")       # Tables 1–3: LARC = one learning trial
+# (name, numerator, denominator); in Table 4 "LARC" is LARC-1 (one learning trial, as the
+# "LARC" of Tables 1–3), and LARC-2/LARC-1 is added.
+TABLE_RATIOS = (("LARC/DIARC", "LARC", "DIARC"), ("LARC/ISMC", "LARC", "ISMC"),
+                ("DIARC/ISMC", "DIARC", "ISMC"))
+TABLE4_RATIOS = (("LARC-2/LARC-1", "LARC-2", "LARC-1"),)
 
 
-def ratios(columns: dict, side: int) -> dict:
-    """Quotients of total MAE (and ``_mse`` of total MSE) between columns, from one side's
-    own table (0: ours, 1: the paper's); a ratio whose columns are missing is left out."""
+def table_columns(table_key: str) -> tuple:
+    """The paper's column names of a table: Tables 1–3 LARC, DIARC, ISMC; Table 4 LARC-2,
+    LARC-1, DIARC, ISMC."""
+    return TABLE_COLUMNS.get(table_key, DEFAULT_COLUMNS)
+
+
+def table_ratios(table_key: str) -> tuple:
+    return TABLE_RATIOS + (TABLE4_RATIOS if table_key in TABLE_COLUMNS else ())
+
+
+def _alias(col: str, table_key: str) -> str:
+    return "LARC-1" if col == "LARC" and table_key in TABLE_COLUMNS else col
+
+
+def _our_column(results, col: str):
+    """The result of the paper's column ``col``: LARC = LARC-1; LARC-k the k-th learning
+    trial; a plain law its run."""
+    name, _, k = col.partition("-")
+    it = int(k) if k else (1 if name == "LARC" else 0)
+    for r in results:
+        if r.controller.upper() == name and int(r.iteration) == it:
+            return r
+    return None
+
+
+def side_ratios(side: dict, table_key: str) -> dict:
+    """Quotients of total MAE (and ``_mse`` of total MSE) between the columns of one side
+    of a table ({column: metrics dict}); a ratio whose columns are missing is left out."""
     out = {}
-    for name, a, b in RATIOS:
-        va, vb = (columns.get(a) or (None, None))[side], (columns.get(b) or (None, None))[side]
-        if va is None or vb is None:
+    for name, a, b in table_ratios(table_key):
+        va, vb = side.get(_alias(a, table_key)), side.get(_alias(b, table_key))
+        if not va or not vb:
             continue
-        get = (lambda m, k: getattr(m, k)) if side == 0 else (lambda m, k: m[k])
-        out[name] = get(va, "total_mae") / get(vb, "total_mae")
-        out[f"{name}_mse"] = get(va, "total_mse") / get(vb, "total_mse")
+        out[name] = va["total_mae"] / vb["total_mae"]
+        out[f"{name}_mse"] = va["total_mse"] / vb["total_mse"]
     return out
 
 
-def paper_summary(cases: list) -> str:
-    """Total MAE and MSE per paper case and column, ours beside the paper's, then the ratios
-    the paper claims beside ours; ``cases`` is [(scenario, [SimResult, ...]), ...]. Fits 100
+def table_doc(case: str, results) -> tuple:
+    """(table key, {"ours", "paper", "ratios": {"ours", "paper"}, "case", "comparable"})
+    of one paper case: every column of the paper's table with our metrics (shaped as
+    ``auvctl simulate --json``: mae and mse per axis, total_mae, total_mse) beside the
+    paper's, and the ratios from each side's own table. ``comparable`` is False when our
+    run is not the paper's case as published (e.g. another duration)."""
+    key = CASES[case][2]
+    paper = paper_tables().get(key, {})
+    ours, theirs = {}, {}
+    for col in table_columns(key):
+        r = _our_column(results, col)
+        ours[col] = r.metrics.to_dict() if (r is not None and r.metrics is not None) else None
+        theirs[col] = paper.get(col)
+    return key, {"case": case, "comparable": paper_table_key(results[0].scenario) == key,
+                 "ours": ours, "paper": theirs,
+                 "ratios": {"ours": side_ratios(ours, key), "paper": side_ratios(theirs, key)}}
+
+
+def _cell(v) -> str:
+    return "—" if v is None else f"{v:.4f}"
+
+
+def markdown_table(header: list, rows: list) -> str:
+    """A Markdown table, first column left-aligned and the others right-aligned, padded so
+    that it reads as plain text too."""
+    widths = [max(len(str(r[i])) for r in [header] + rows) for i in range(len(header))]
+
+    def line(r):
+        cells = [str(r[0]).ljust(widths[0])] + [str(c).rjust(w) for c, w in
+                                                 zip(r[1:], widths[1:], strict=True)]
+        return "| " + " | ".join(cells) + " |"
+
+    rule = "|" + "|".join([":" + "-" * (widths[0] + 1)]
+                          + ["-" * (w + 1) + ":" for w in widths[1:]]) + "|"
+    return "\n".join([line(header), rule] + [line(r) for r in rows])
+
+
+def tables_markdown(docs: dict, wall_s: float | None = None, note: str = "") -> str:
+    """``tables.md``: per table, every performance index of every column, ours beside the
+    paper's, then the ratios of total MAE and MSE, ours beside the paper's. Lines fit 100
     columns."""
+    intro = ("Metrics over t ≥ 100 s (positions in m, angles in deg; totals are sums of the "
+             "five axes). Columns as in the paper: in Tables 1–3 LARC is one learning trial on "
+             "DIARC; Table 4 has LARC-1 and LARC-2. Ratios are quotients of total MAE (and of "
+             "total MSE) computed from each side's own table; in Table 4 LARC/… uses LARC-1.")
+    out = ["# Tables 1–4 of Guo et al. (2025): ours beside the paper's", "",
+           textwrap.fill(intro, 100)]
+    if note:
+        out += ["", textwrap.fill(note, 100)]
+    for key, doc in docs.items():
+        cols = list(doc["ours"])
+        title = f"## {key.replace('table', 'Table ')}: {case_label_text(doc['case'])}"
+        if not doc["comparable"]:
+            title += " (not the paper's case as published: compare with care)"
+        out += ["", title, ""]
+        header = ["Index"]
+        for c in cols:
+            header += [c, "paper"]
+        rows = []
+        for label, k, axis in ROWS:
+            row = [label]
+            for c in cols:
+                for side in ("ours", "paper"):
+                    m = doc[side][c]
+                    row.append(_cell(None if m is None else _value(m, k, axis)))
+            rows.append(row)
+        out.append(markdown_table(header, rows))
+        ours, theirs = doc["ratios"]["ours"], doc["ratios"]["paper"]
+        rows = [[name, _cell(ours.get(name)), _cell(theirs.get(name)),
+                 _cell(ours.get(name + "_mse")), _cell(theirs.get(name + "_mse"))]
+                for name, _, _ in table_ratios(key)]
+        out += ["", markdown_table(["Ratio", "MAE", "paper", "MSE", "paper"], rows)]
+    if wall_s is not None:
+        out += ["", f"Wall time of `auvctl reproduce`: {wall_s:.1f} s."]
+    return "\n".join(out) + "\n"
+
+
+def case_label_text(case: str) -> str:
+    traj, dist, _ = CASES[case]
+    return f"{case} ({'combined trajectory' if traj == 'combined' else 'helical dive'}, " \
+           f"Disturbance {dist})"
+
+
+def summary_table(docs: dict) -> str:
+    """The printed summary: total MAE and MSE per table and column, ours beside the
+    paper's, then the ratios the paper claims beside ours. Fits 100 columns."""
     header = ["Case (table)", "Column", "MAE", "paper", "MSE", "paper"]
     rows = []
-    for sc, results in cases:
-        key = paper_table_key(sc)
-        label = f"{sc.name} ({key.replace('table', '') if key else '—'})"
-        cols = paper_columns(results)
-        for col, (m, p) in cols.items():
-            rows.append([label, col, _fmt(m and m.total_mae), _fmt(p and p["total_mae"]),
-                         _fmt(m and m.total_mse), _fmt(p and p["total_mse"])])
+    for key, doc in docs.items():
+        label = f"{doc['case']} ({key.replace('table', '') if doc['comparable'] else '—'})"
+        for col, m in doc["ours"].items():
+            p = doc["paper"][col] if doc["comparable"] else None
+            rows.append([label, col, _fmt(m and m["total_mae"]), _fmt(p and p["total_mae"]),
+                         _fmt(m and m["total_mse"]), _fmt(p and p["total_mse"])])
             label = ""
-        ours, theirs = ratios(cols, 0), ratios(cols, 1)
-        for name, _, _ in RATIOS:
+        ours = doc["ratios"]["ours"]
+        theirs = doc["ratios"]["paper"] if doc["comparable"] else {}
+        for name, _, _ in table_ratios(key):
             if name in ours:
                 rows.append(["", name, _fmt(ours[name]), _fmt(theirs.get(name)),
                              _fmt(ours[name + "_mse"]), _fmt(theirs.get(name + "_mse"))])
     return table(header, rows)
+
+
+def paper_summary(cases: list) -> str:
+    """:func:`summary_table` of ``cases`` = [(scenario, [SimResult, ...]), ...] (paper case
+    names), fits 100 columns."""
+    docs = {}
+    for sc, results in cases:
+        key, doc = table_doc(sc.name, results)
+        docs[key] = doc
+    return summary_table(docs)
 
 
 def montecarlo_table(res) -> str:

@@ -3,22 +3,158 @@
 Each case is ``Scenario.paper(trajectory, disturbance)`` with the paper's initial state and
 parameter deviations, 1000 s at dt = 0.01 s, run for every requested controller with the
 shared kinematics gains, DIARC's paper gains and ISMC's gain rule (docs/protocol.md).
+
+Stored rate. Every run's metrics, bound violations and saturation fractions come from every
+sample (dt = 0.01 s); the stored time series may be kept every ``log_every``-th sample
+(:data:`LOG_EVERY` = 25, i.e. 0.25 s, in ``auvctl reproduce``; ``--full`` keeps every sample).
+Learning always updates from the full-rate errors of each trial; only what is kept of a trial
+after its update is decimated.
 """
 
 from __future__ import annotations
 
-from .ilc import SerialILC, learn
+import ctypes
+import ctypes.util
+import dataclasses
+import sys
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from .ilc import ILCResult, SerialILC, ilc_input, serial_update
 from .paper import CASES
 from .scenarios import Scenario
-from .simulator import simulate
+from .simulator import SimResult, simulate
 
 LEARNING = "larc"
 PAPER_ITERATIONS = 2          # Table 4 reports LARC after one and after two learning trials
+LOG_EVERY = 25                # stored rate of auvctl reproduce: every 25th sample (0.25 s)
+
+
+def release_memory() -> None:
+    """Return freed heap memory to the operating system (glibc ``malloc_trim``; a no-op
+    elsewhere). After a full-rate trial is freed, glibc keeps its pages (its mmap threshold
+    has grown past the chunk buffers), so without this the resident size of a study grows by
+    a full-rate run per case."""
+    if not sys.platform.startswith("linux"):
+        return
+    try:
+        libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6")
+        libc.malloc_trim(0)
+    except (OSError, AttributeError):
+        pass
+
+
+def decimate(result: SimResult, every: int) -> SimResult:
+    """A copy of ``result`` whose time series keep samples 0, k, 2k, … (k = ``every``).
+
+    The metrics, violations and saturation fractions are the full-rate ones (taken before);
+    ``info["log_every"]`` multiplies. The arrays are copies, so the full-rate ones can be freed.
+    """
+    if isinstance(every, bool) or not isinstance(every, (int, np.integer)) or every < 1:
+        raise ValueError(f"every must be a positive integer, got {every!r}")
+    info = dict(result.info)
+    if every == 1:
+        return result
+    info.setdefault("saturation_fraction", result.saturation_fraction())
+    info.setdefault("n_steps", len(result.t))
+    info["log_every"] = int(info.get("log_every", 1)) * int(every)
+
+    def cut(a):
+        return np.ascontiguousarray(np.asarray(a)[::every])
+
+    return dataclasses.replace(
+        result, t=cut(result.t), state=cut(result.state), tau=cut(result.tau),
+        errors=cut(result.errors), nu_d=cut(result.nu_d),
+        internals={k: cut(v) for k, v in (result.internals or {}).items()}, info=info)
+
+
+def learn_stored(scenario: Scenario, iterations: int = PAPER_ITERATIONS, base="diarc",
+                 ilc: SerialILC | None = None, log_every: int = 1, progress=None,
+                 name: str = LEARNING, path: str = "auto",
+                 keep_feedforward: bool = True) -> ILCResult:
+    """Serial learning (:func:`auvctl.ilc.learn`, trial 0 without feedforward) whose trials
+    are stored every ``log_every``-th sample.
+
+    Each trial runs at full rate; the update U_{j+1} = Q[U_j + L·E_j] (Eq. 4) uses every
+    sample of its errors, and only then is the trial decimated (:func:`decimate`), so at most
+    one full-rate trial is held at a time. The numbers equal ``learn``'s; the stored inputs
+    are decimated like the trials. The learned shift for the next trial (``feedforward``) is
+    kept at full rate (to resume from) unless ``keep_feedforward`` is False; then it is
+    decimated like the trials too (``info["feedforward_every"]``), and cannot be resumed
+    from.
+    """
+    cfg = SerialILC() if ilc is None else ilc
+    dt, n = scenario.dt, scenario.n_steps
+    cfg.validate_for(dt)
+    U = np.zeros((n, 3))
+    t_all = np.arange(n) * dt
+    trials, inputs = [], []
+    t_wall = time.perf_counter()
+    total = int(iterations) + 1
+    for j in range(total):
+        u_in = None if j == 0 else ilc_input(U, dt, cfg)
+        res = simulate(scenario, base, ilc=u_in, iteration=j, path=path)
+        res = dataclasses.replace(res, controller=name)
+        U = serial_update(U, res.errors, t_all, cfg, dt)               # Eq. (4), full rate
+        trials.append(decimate(res, log_every))
+        inputs.append(np.zeros((len(trials[-1].t), 9)) if u_in is None
+                      else np.ascontiguousarray(u_in[::log_every]))
+        del res, u_in
+        release_memory()
+        if progress is not None:
+            progress(j + 1, total)
+    base_name = base if isinstance(base, str) else getattr(base, "name", type(base).__name__)
+    ff_every = 1 if keep_feedforward else int(log_every)
+    return ILCResult(trials=trials, inputs=inputs,
+                     feedforward=U if ff_every == 1 else np.ascontiguousarray(U[::ff_every]),
+                     config=cfg, base=base_name, scenario=scenario,
+                     info={"wall_s": time.perf_counter() - t_wall, "noise": None,
+                           "non_repeating": False, "startup_blend": None,
+                           "log_every": int(log_every), "feedforward_every": ff_every})
+
+
+@dataclass
+class CaseRun:
+    """One case's runs: ``results`` in order (learning trials 0..k named "larc"), and the
+    learning run (its curve and learned signals) when "larc" was among the controllers."""
+
+    scenario: Scenario
+    results: list
+    learning: ILCResult | None = None
+
+
+def iter_cases(controllers=("ismc", "diarc", LEARNING), cases=tuple(CASES),
+               duration: float = 1000.0, progress=None, iterations: int = PAPER_ITERATIONS,
+               ilc: SerialILC | None = None, base="diarc", log_every: int = 1):
+    """Yield a :class:`CaseRun` per case, one case at a time (so a caller can write and drop
+    each case before the next runs). Arguments as :func:`run_cases`."""
+    unknown = [c for c in cases if c not in CASES]
+    if unknown:
+        raise ValueError(f"cases: {unknown}: unknown; allowed: {', '.join(CASES)}")
+    for name in cases:
+        traj, dist, _ = CASES[name]
+        sc = Scenario.paper(traj, disturbance=dist, duration=duration)
+        results, learning = [], None
+        for law in controllers:
+            label = f"{getattr(law, 'name', law)} on {sc.name}"
+            cb = None if progress is None else (lambda d, n, lb=label: progress(lb, d, n))
+            if law == LEARNING:
+                learning = learn_stored(sc, iterations, base=base, ilc=ilc,
+                                        log_every=log_every, progress=cb, name=LEARNING,
+                                        keep_feedforward=log_every == 1)
+                results += learning.trials
+            else:
+                results.append(simulate(sc, law, progress=cb, log_every=log_every))
+        yield CaseRun(sc, results, learning)
+        del results, learning
+        release_memory()
 
 
 def run_cases(controllers=("ismc", "diarc", LEARNING), cases=tuple(CASES),
               duration: float = 1000.0, progress=None, iterations: int = PAPER_ITERATIONS,
-              ilc: SerialILC | None = None, base="diarc") -> list:
+              ilc: SerialILC | None = None, base="diarc", log_every: int = 1) -> list:
     """Simulate ``controllers`` on each named case (``"helical-d1"`` …).
 
     Parameters
@@ -36,26 +172,13 @@ def run_cases(controllers=("ismc", "diarc", LEARNING), cases=tuple(CASES),
     iterations, ilc, base
         The learning trials, the learning law (default :class:`auvctl.ilc.SerialILC`) and
         the base law of "larc".
+    log_every : int
+        Stored rate of the time series (metrics always from every sample).
 
     Returns
     -------
     list of (Scenario, list of SimResult)
     """
-    unknown = [c for c in cases if c not in CASES]
-    if unknown:
-        raise ValueError(f"cases: {unknown}: unknown; allowed: {', '.join(CASES)}")
-    out = []
-    for name in cases:
-        traj, dist, _ = CASES[name]
-        sc = Scenario.paper(traj, disturbance=dist, duration=duration)
-        results = []
-        for law in controllers:
-            label = f"{getattr(law, 'name', law)} on {sc.name}"
-            cb = None if progress is None else (lambda d, n, lb=label: progress(lb, d, n))
-            if law == LEARNING:
-                results += learn(sc, iterations, base=base, ilc=ilc, progress=cb,
-                                 name=LEARNING).trials
-            else:
-                results.append(simulate(sc, law, progress=cb))
-        out.append((sc, results))
-    return out
+    return [(c.scenario, c.results) for c in
+            iter_cases(controllers, cases, duration, progress, iterations, ilc, base,
+                       log_every)]

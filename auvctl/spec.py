@@ -50,6 +50,8 @@ RESERVED_CONTROLLERS: dict = {}
 # Learning controllers: serial ILC (auvctl.ilc) over repeated trials on a base dynamics law.
 LEARNING = {"larc": "serial ILC over trials on the base law (the paper's LARC on DIARC)"}
 BASES = ("diarc", "ismc")
+# Learning methods of larc (auvctl.ilc_methods.METHODS; "serial" is the paper's law, Eq. 4).
+ILC_METHODS = ("serial", "model", "robust", "gradient")
 CONTROLLERS = tuple(sorted(ctrl_mod.REGISTRY)) + tuple(sorted(LEARNING))
 # Caps of the horizon. Memory no longer grows with it (metrics and bound checks run over
 # every sample while the run goes, and by default at most MAX_STORED_SAMPLES samples are
@@ -93,6 +95,9 @@ FIELD_DOC = {
     "ilc_cutoff": "cut-off of the zero-phase Butterworth Q filter, Hz (below 1/(2 dt))",
     "ilc_window": "start-up taper t0,t1 in s: nothing is learned before t0",
     "ilc_init": "resume learning from a saved feedforward (ilc_feedforward.npz of a run)",
+    "ilc_method": "learning law of larc: serial (the paper's, Eq. 4), model (model-based with "
+                  "virtual trials on the belief model), robust (learns only what repeats), "
+                  "gradient (adjoint of the belief trial map)",
     "startup_blend": "remove the initial path error smoothly through the path-frame shift "
                      "(never on a paper case's start; on by default in Monte Carlo)",
     "startup_time": "duration of the start-up blend, s",
@@ -217,6 +222,7 @@ class RunSpec:
     ilc_cutoff: float = SerialILC.cutoff_hz
     ilc_window: tuple = SerialILC.window
     ilc_init: str | None = None
+    ilc_method: str = "serial"
     startup_blend: bool = False
     startup_time: float = 30.0
     log_dt: float | None = None
@@ -304,6 +310,14 @@ class RunSpec:
         if self.ilc_init is not None and (not isinstance(self.ilc_init, str)
                                           or not self.ilc_init.strip()):
             raise FieldError("ilc_init", self.ilc_init, "must be a file name", "RunSpec")
+        if self.ilc_method not in ILC_METHODS:
+            raise FieldError("ilc_method", self.ilc_method, f"allowed: {', '.join(ILC_METHODS)}",
+                             "RunSpec")
+        if self.ilc_method != "serial":
+            for name in ("ilc_init", "startup_blend"):
+                if getattr(self, name):
+                    raise FieldError(name, getattr(self, name), f"works with ilc_method serial "
+                                     f"only (got {self.ilc_method})", "RunSpec")
 
     @property
     def log_every(self) -> int | None:

@@ -102,3 +102,29 @@ def test_ilc_check_exit_codes(capsys):
     assert code == 1 and "DOES NOT HOLD" in out        # too wide a Q: the bound passes 1
     code, _, err = run(capsys, "ilc-check", "--ilc-cutoff", "80")
     assert code == 2 and err.startswith("auvctl ilc-check: error: --ilc-cutoff: ")
+
+
+def test_ilc_method_model_learns_fast_and_design_is_certified(capsys):
+    code, out, err = run(capsys, "simulate", *SHORT, "--controller", "larc", "--ilc-method",
+                         "model", "--iterations", "1", "--json")
+    assert code == 0, err
+    totals = [r["metrics"]["total_mae"] for r in json.loads(out)["runs"]]
+    assert totals[1] < 0.5 * totals[0]
+    code, out, err = run(capsys, "ilc-design", "--base", "ismc", "--json")
+    assert code == 0, err
+    design = json.loads(out)["design"]
+    assert design["certified"] and design["sup"] <= 1 - design["margin"]
+
+
+@pytest.mark.parametrize("args,flag", [
+    (["--ilc-method", "newton"], "--ilc-method"),
+    (["--ilc-method", "model", "--ilc-init", "x.npz"], "--ilc-init"),
+])
+def test_bad_ilc_method_flags(capsys, args, flag):
+    code, _, err = run(capsys, "simulate", *SHORT, "--controller", "larc", *args)
+    assert code == 2 and err.startswith(f"auvctl simulate: error: {flag}: "), err
+
+
+def test_spec_methods_match_the_library():
+    from auvctl import ilc_methods, spec
+    assert set(spec.ILC_METHODS) == set(ilc_methods.METHODS)

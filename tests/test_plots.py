@@ -48,12 +48,26 @@ def test_trajectory_3d(case):
     scenario, results = case
     fig = plots.trajectory_3d(results, scenario.trajectory)
     assert isinstance(fig, Figure)
-    (ax,) = fig.axes
+    ax, tube, dist = fig.axes                         # 3-D view, error tube, tube radius
     assert len(ax.lines) == 1 + len(results)          # reference + one per controller
+    # the tube: (y_e, z_e) in cm for t >= 100 s, one line per controller (+ the centre mark)
+    r = results[1]
+    mask = r.t >= 100.0 - 1e-9
+    np.testing.assert_allclose(tube.lines[1].get_xdata(), 100 * r.errors[mask, 1])
+    np.testing.assert_allclose(tube.lines[1].get_ydata(), 100 * r.errors[mask, 2])
+    assert tube.yaxis_inverted()
+    assert any(abs(ln.get_xdata()[0] - 100.0) < 1e-12 for ln in dist.lines)   # 100-s line
+    # a reference array (as read back from a file) draws the same reference line
+    ref = scenario.trajectory.position(results[0].t)
+    fig2 = plots.trajectory_3d(results, ref)
+    np.testing.assert_allclose(fig2.axes[0].lines[0].get_data_3d()[2][:-1],
+                               ax.lines[0].get_data_3d()[2][:-1])
+    with pytest.raises(ValueError, match="shape"):
+        plots.trajectory_3d(results, ref[:-1])
     assert ax.zaxis_inverted()                        # z is down
     labels = [ln.get_label() for ln in ax.lines]
     assert labels == ["reference", "ISMC", "DIARC"]
-    assert "helical" in ax.get_title()
+    assert "helical" in fig.get_suptitle()
     assert ax.get_zlabel().startswith("z [m]")
     # reference drawn from the original trajectory
     x, y, z = ax.lines[0].get_data_3d()
@@ -65,11 +79,15 @@ def test_trajectory_3d(case):
 def test_position_errors(case):
     _, results = case
     fig = plots.position_errors(results)
-    assert len(fig.axes) == 3
-    for ax in fig.axes:
+    assert len(fig.axes) == 6                 # 3 metrics-window panels, then 3 start-up ones
+    for ax in fig.axes[:3]:
         assert len(ax.lines) == 2
         for ln in ax.lines:
             assert np.min(ln.get_xdata()) >= 100.0 - 1e-9
+    for ax in fig.axes[3:]:                   # start-up: from t = 0, the 100-s line marked
+        assert min(np.min(ln.get_xdata()) for ln in ax.lines) == 0.0
+        assert any(np.all(np.asarray(ln.get_xdata()) == 100.0) for ln in ax.lines)
+    assert len(plots.position_errors(results, startup=False).axes) == 3
     assert fig.axes[0].get_ylabel().endswith("[m]")
     assert fig.axes[-1].get_xlabel() == "t [s]"
     assert "helical" in fig.get_suptitle()
@@ -78,8 +96,8 @@ def test_position_errors(case):
 def test_angle_errors_in_degrees(case):
     _, results = case
     fig = plots.angle_errors(results)
-    assert len(fig.axes) == 2
-    for ax in fig.axes:
+    assert len(fig.axes) == 4
+    for ax in fig.axes[:2]:
         assert len(ax.lines) == 2
         assert "[deg]" in ax.get_ylabel()
         for ln in ax.lines:
@@ -139,7 +157,7 @@ def test_given_axes_and_figure_are_used(case):
     fig, axes = plt.subplots(3, 1)
     assert plots.position_errors(results, ax=axes) is fig
     fig2 = plt.figure()
-    assert plots.angle_errors(results, fig=fig2) is fig2 and len(fig2.axes) == 2
+    assert plots.angle_errors(results, fig=fig2) is fig2 and len(fig2.axes) == 4
     with pytest.raises(ValueError, match="3 Axes"):
         plots.position_errors(results, ax=axes[:2])
     ax3 = plt.figure().add_subplot(projection="3d")
@@ -173,3 +191,40 @@ def test_bad_arguments(case):
         plots.angle_errors([1, 2])
     with pytest.raises(ValueError, match="one result"):
         plots.control_inputs(results, scenario.limits)
+
+
+def test_paper_figures_numbering_and_columns(case):
+    scenario, results = case
+    assert plots.paper_figure_numbers("helical-d2") == {
+        "trajectory_3d": 15, "position_errors": 16, "angle_errors": 17, "control_inputs": 18}
+    assert plots.paper_figure_numbers("combined-d1")["trajectory_3d"] == 3
+    import dataclasses
+    larc = [dataclasses.replace(results[1], controller="larc", iteration=k) for k in (0, 1, 2)]
+    runs = results + larc
+    shown, pair = plots.paper_runs(runs, "helical-d2")           # Table 4: LARC-1 and LARC-2
+    assert [(r.controller, r.iteration) for r in shown] == [
+        ("ismc", 0), ("diarc", 0), ("larc", 1), ("larc", 2)]
+    assert [(r.controller, r.iteration) for r in pair] == [("larc", 1), ("larc", 2)]
+    shown, pair = plots.paper_runs(runs, "helical-d1")           # Table 3: LARC = LARC-1
+    assert [(r.controller, r.iteration) for r in shown][-1] == ("larc", 1)
+    assert [r.controller for r in pair] == ["larc", "diarc"]
+    figs = plots.paper_figures(runs, scenario, case="helical-d1", learning=larc)
+    assert set(figs) == {"fig11_trajectory_3d", "fig12_position_errors", "fig13_angle_errors",
+                         "fig14_control_inputs", "learning_curve"}
+    ci = figs["fig14_control_inputs"]
+    assert len(ci.axes) == 6 and ci.axes[0].get_title().startswith("(a) LARC-1")
+    assert ci.axes[3].get_title().startswith("(b) DIARC")
+    colours = {ln.get_label(): ln.get_color() for ln in figs["fig12_position_errors"].axes[0].lines}
+    assert len(set(colours.values())) == len(colours)           # every column its own colour
+
+
+def test_learning_curve_from_trials(case):
+    _, results = case
+    import dataclasses
+    trials = [dataclasses.replace(results[1], controller="larc", iteration=k) for k in (0, 1)]
+    fig = plots.learning_curve(trials, reference={"ISMC": 1.0}, paper={1: 0.5})
+    (ax,) = fig.axes
+    np.testing.assert_allclose(ax.lines[0].get_ydata(),
+                               [r.metrics.total_mae for r in trials])
+    labels = [ln.get_label() for ln in ax.lines]
+    assert "ISMC (total)" in labels and "paper, total" in labels

@@ -1,22 +1,40 @@
-"""``auvctl reproduce``: the paper's cases with every column, beside the paper's numbers."""
+"""``auvctl reproduce``: the paper's cases with every column, beside the paper's numbers;
+its output folder and ``auvctl plot DIR``."""
 
 from __future__ import annotations
 
 import json
 
+import numpy as np
 import pytest
 
 from auvctl import paper
+from auvctl import results as files
 from auvctl.cli import main
 from auvctl.report import paper_summary
-from auvctl.reproduce import run_cases
+from auvctl.reproduce import LOG_EVERY, run_cases
+
+METRIC_KEYS = {"mae", "mse", "total_mae", "total_mse"}
+AXES = {"x", "y", "z", "theta", "psi"}
 
 
-def test_table4_columns_and_ratios(capsys, tmp_path):
-    code = main(["reproduce", "--cases", "helical-d2", "--json", "--out", str(tmp_path)])
-    out, err = capsys.readouterr()
-    assert code == 0, err
-    runs = json.loads(out)["runs"]
+@pytest.fixture(scope="module")
+def table4(tmp_path_factory):
+    """One ``auvctl reproduce --cases helical-d2 --json --out DIR`` (no certificate)."""
+    out = tmp_path_factory.mktemp("repro") / "out"
+    import contextlib
+    import io
+    buf_out, buf_err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(buf_out), contextlib.redirect_stderr(buf_err):
+        code = main(["reproduce", "--cases", "helical-d2", "--json", "--out", str(out),
+                     "--no-certificate", "--quiet"])
+    assert code == 0, buf_err.getvalue()
+    return out, json.loads(buf_out.getvalue())
+
+
+def test_table4_columns_and_runs(table4):
+    out, doc = table4
+    runs = doc["runs"]
     assert [(r["controller"], r["iteration"]) for r in runs] == [
         ("ismc", 0), ("diarc", 0), ("larc", 0), ("larc", 1), ("larc", 2)]
     assert all(r["case"] == "helical-d2" and r["paper_table"] == "table4" for r in runs)
@@ -24,9 +42,98 @@ def test_table4_columns_and_ratios(capsys, tmp_path):
     assert total[("larc", 0)] == pytest.approx(total[("diarc", 0)], abs=1e-12)
     assert total[("larc", 2)] < total[("larc", 1)] < total[("diarc", 0)]
     assert runs[3]["paper"]["total_mae"] == paper.paper_tables()["table4"]["LARC-1"]["total_mae"]
-    text = (tmp_path / "summary.txt").read_text()
+    text = (out / "summary.txt").read_text()
     assert max(len(line) for line in text.splitlines()) <= 100
-    assert "LARC-2/LARC-1" in text and (tmp_path / "helical-d2" / "config.json").is_file()
+    assert "LARC-2/LARC-1" in text and (out / "helical-d2" / "config.json").is_file()
+
+
+def test_tables_json_shape_and_ratios(table4):
+    out, doc = table4
+    tables = json.loads((out / "tables.json").read_text())
+    assert tables == doc["tables"]
+    assert list(tables) == ["table4"]
+    t4 = tables["table4"]
+    assert set(t4) == {"ours", "paper", "ratios"}
+    cols = ["LARC-2", "LARC-1", "DIARC", "ISMC"]
+    assert list(t4["ours"]) == cols and list(t4["paper"]) == cols
+    for side in ("ours", "paper"):
+        for m in t4[side].values():
+            assert set(m) == METRIC_KEYS and set(m["mae"]) == AXES == set(m["mse"])
+    assert t4["paper"] == {c: paper.paper_tables()["table4"][c] for c in cols}
+    runs = {(r["controller"], r["iteration"]): r["metrics"] for r in doc["runs"]}
+    assert t4["ours"]["LARC-1"] == runs[("larc", 1)] and t4["ours"]["ISMC"] == runs[("ismc", 0)]
+    names = {"LARC/DIARC": ("LARC-1", "DIARC"), "LARC/ISMC": ("LARC-1", "ISMC"),
+             "DIARC/ISMC": ("DIARC", "ISMC"), "LARC-2/LARC-1": ("LARC-2", "LARC-1")}
+    for side in ("ours", "paper"):
+        r = t4["ratios"][side]
+        assert set(r) == set(names) | {f"{k}_mse" for k in names}
+        for k, (a, b) in names.items():       # each side from its own table
+            assert r[k] == pytest.approx(t4[side][a]["total_mae"] / t4[side][b]["total_mae"],
+                                         rel=1e-12)
+            assert r[f"{k}_mse"] == pytest.approx(
+                t4[side][a]["total_mse"] / t4[side][b]["total_mse"], rel=1e-12)
+    assert t4["ratios"]["paper"]["LARC-2/LARC-1"] == pytest.approx(1.0766 / 1.5504)
+    md = (out / "tables.md").read_text()
+    assert max(len(line) for line in md.splitlines()) <= 100
+    assert "## Table 4" in md and "| LARC-2/LARC-1" in md
+
+
+def test_case_folder_and_size(table4):
+    out, _ = table4
+    folder = out / "helical-d2"
+    names = {p.name for p in folder.iterdir()}
+    assert {"fig15_trajectory_3d.png", "fig16_position_errors.png", "fig17_angle_errors.png",
+            "fig18_control_inputs.png", "learning_curve.png", "timeseries.nc",
+            "metrics.json", "config.json"} <= names
+    ds = files.read_dataset(folder / "timeseries.nc")
+    assert dict(ds.sizes)["time"] == len(range(0, 100_000, LOG_EVERY))
+    assert ds.attrs["log_every"] == LOG_EVERY and ds.attrs["paper_table"] == "table4"
+    size = sum(p.stat().st_size for p in out.rglob("*") if p.is_file())
+    assert size < 7e6                         # one case, decimated: ~5 MB (was ~140 MB)
+
+
+def test_plot_dir_redraws_without_simulating(table4, monkeypatch, capsys):
+    out, _ = table4
+    import auvctl.ilc
+    import auvctl.reproduce
+    import auvctl.simulator
+
+    def boom(*a, **k):
+        raise AssertionError("auvctl plot must not simulate")
+
+    for mod in (auvctl.simulator, auvctl.reproduce, auvctl.ilc):
+        monkeypatch.setattr(mod, "simulate", boom)
+    pngs = sorted((out / "helical-d2").glob("*.png"))
+    for p in pngs:
+        p.unlink()
+    assert main(["plot", str(out)]) == 0, capsys.readouterr().err
+    again = sorted((out / "helical-d2").glob("*.png"))
+    assert [p.name for p in again] == [p.name for p in pngs]
+    assert all(p.stat().st_size > 10_000 for p in again)
+    assert main(["plot", str(out / "nowhere")]) == 2
+    assert "auvctl plot: error: DIR: " in capsys.readouterr().err
+
+
+def test_certificate_round_trip(tmp_path):
+    from auvctl.frequency import Certificate
+
+    om = np.geomspace(1e-3, 300.0, 7)
+    curves = {("diarc", "helix"): np.linspace(0.1, 0.7, 28).reshape(7, 4)}
+    lc = {("diarc", "helix"): (np.arange(42) * (1 + 0.5j)).reshape(2, 7, 3)}
+    entries = [{"controller": "diarc", "trim": "helix", "axis": "along", "sup": 0.7,
+                "omega_peak": 1.0, "draw": "nominal", "at_omega0": 0.2, "gain": 0.5}]
+    cert = Certificate(gains=(0.5, 0.5, 0.5), cutoff_hz=0.1, order=2, dt=0.01,
+                       scenario="helical-d1", draws=["nominal", "corner"], omega=om,
+                       entries=entries, curves=curves, lc=lc)
+    path = files.write_netcdf(tmp_path / "c.nc", files.certificate_layout(cert))
+    back = files.read_certificate(path)                       # netCDF4 alone
+    via_xr = files.certificate_from_dataset(files.read_dataset(path))
+    np.testing.assert_array_equal(via_xr.lc[("diarc", "helix")], lc[("diarc", "helix")])
+    np.testing.assert_array_equal(back.lc[("diarc", "helix")], lc[("diarc", "helix")])
+    np.testing.assert_array_equal(back.curves[("diarc", "helix")], curves[("diarc", "helix")])
+    assert back.sup == 0.7 and back.gains == (0.5, 0.5, 0.5) and back.draws == cert.draws
+    figs = files.certificate_figures(back)
+    assert set(figs) == {"ilc_certificate_bound", "ilc_certificate_nyquist"}
 
 
 def test_summary_fits_100_columns_and_names_cases():

@@ -25,7 +25,7 @@ FLAGS = {
     "initial": "--initial", "strict": "--strict", "vehicle": "--vehicle", "gains": "--gains",
     "sim_path": "--sim-path", "iterations": "--iterations", "base": "--base",
     "ilc_gains": "--ilc-gains", "ilc_cutoff": "--ilc-cutoff", "ilc_window": "--ilc-window",
-    "ilc_init": "--ilc-init", "startup_blend": "--startup-blend",
+    "ilc_init": "--ilc-init", "ilc_method": "--ilc-method", "startup_blend": "--startup-blend",
     "startup_time": "--startup-time", "log_dt": "--log-dt",
     # study and output options
     "runs": "--runs", "workers": "--workers", "scheduler": "--scheduler", "cases": "--cases",
@@ -37,6 +37,7 @@ METAVARS = {
     "initial": "x,y,z", "vehicle": "FILE.json", "gains": "FILE.json",
     "sim_path": "{auto,compiled,vm}", "iterations": "N", "base": "{diarc,ismc}",
     "ilc_gains": "Lx,Ly,Lz", "ilc_cutoff": "HZ", "ilc_window": "T0,T1", "ilc_init": "FILE.npz",
+    "ilc_method": "{serial,model,robust,gradient}",
     "startup_time": "S", "log_dt": "S",
 }
 # Flags that may be added to --config (they change where results go or how fast they come).

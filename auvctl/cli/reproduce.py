@@ -1,4 +1,16 @@
-"""``auvctl reproduce``: the paper's four cases (Tables 1–4) beside the paper's numbers."""
+"""``auvctl reproduce``: the paper's four cases (Tables 1–4) beside the paper's numbers, its
+figures, the learning curves and the ILC certificate.
+
+Output folder (``--out DIR``)::
+
+    tables.md, tables.json        Tables 1–4, ours beside the paper's, with the ratios
+    summary.txt, summary.json     the printed summary; every run as simulate --json gives it
+    ilc_certificate.nc/.json/.png the serial-ILC convergence certificate (cached on disk)
+    <case>/                       timeseries.nc (controller × iteration × time, every
+                                  LOG_EVERY-th sample unless --full), figNN_*.png (the
+                                  paper's Figures 3–18), learning_curve.png, metrics.json,
+                                  config.json
+"""
 
 from __future__ import annotations
 
@@ -9,8 +21,8 @@ from pathlib import Path
 from .. import results as files
 from ..errors import FieldError
 from ..paper import CASES, case_label
-from ..report import format_report, paper_summary
-from ..reproduce import LEARNING, PAPER_ITERATIONS, run_cases
+from ..report import format_report, summary_table, table_doc, tables_markdown
+from ..reproduce import LEARNING, LOG_EVERY, PAPER_ITERATIONS, iter_cases, release_memory
 from ..spec import RunSpec
 from .common import Progress, add_output_arguments, check_out_dir, use_agg
 
@@ -21,15 +33,23 @@ def register(sub) -> None:
     p = sub.add_parser(
         NAME, help="run the paper's four cases and print them beside Tables 1-4",
         description="Run the paper's four cases (" + ", ".join(case_label(c) for c in CASES)
-                    + ") under the frozen protocol and print each beside the paper's table.")
+                    + ") under the frozen protocol and print each beside the paper's table; "
+                    "with --out, write the tables, the paper's figures, the learning curves, "
+                    "the ILC certificate and the time series (netCDF).")
     p.add_argument("--controller", "--controllers", dest="controller",
                    default="ismc,diarc,larc", metavar="NAME[,NAME]",
                    help="comma-separated controllers (default ismc,diarc,larc: every column "
                         "of the paper's tables)")
     p.add_argument("--cases", default="all",
                    help="'all' or a comma-separated subset of " + ", ".join(CASES))
-    add_output_arguments(p, "write one folder per case (figures, time series, configs) "
-                            "and the summary here")
+    p.add_argument("--full", action="store_true",
+                   help=f"store every sample of the time series (default every "
+                        f"{LOG_EVERY}th, {LOG_EVERY * 0.01:g} s; the metrics always use every "
+                        "sample)")
+    p.add_argument("--no-certificate", dest="certificate", action="store_false",
+                   help="skip the ILC certificate (its first computation takes ~20 s; it is "
+                        "cached on disk after that)")
+    add_output_arguments(p, "write the tables, figures and one folder per case here")
     p.set_defaults(func=run)
 
 
@@ -51,6 +71,7 @@ def run(args: argparse.Namespace) -> int:
     out_dir = check_out_dir(args.out) if args.out is not None else None
     built = spec.build()
     laws = [LEARNING if built.learns(k) else law for k, law in enumerate(built.laws)]
+    every = 1 if args.full else LOG_EVERY
     n_runs = len(cases) * sum(PAPER_ITERATIONS + 1 if law == LEARNING else 1 for law in laws)
     bar = Progress(NAME, n_runs, unit="run", quiet=args.quiet)
     state = {"label": None, "k": -1, "base": 0}
@@ -63,38 +84,97 @@ def run(args: argparse.Namespace) -> int:
         state["k"] = state["base"] + (done - 1 if learning else 0)
         bar(state["base"] + (done if learning else done / total))
 
+    if out_dir is not None:
+        use_agg()
+    runs, case_docs, docs, written = [], [], {}, []
     try:
-        cases_run = run_cases(laws, cases, progress=progress, ilc=spec.learning(),
-                              base=spec.base)
+        todo = iter_cases(laws, cases, progress=progress, ilc=spec.learning(),
+                          base=spec.base, log_every=every)
+        if out_dir is not None and not args.full:
+            # Simulate every case first, then draw and write: the decimated runs of all
+            # cases are small (~6 MB a case), and no full-rate learning trial is then held
+            # beside the plotting and netCDF libraries (the memory budget). With --full,
+            # each case is written and dropped before the next runs.
+            todo = list(todo)
+        for case in _drain(todo):
+            sc, results = case.scenario, case.results
+            case_spec = spec.replace(trajectory=sc.trajectory.name,
+                                     disturbance=sc.disturbance.name)
+            summ = files.summary(results, case_spec)
+            runs += summ["runs"]
+            case_docs.append(summ["case"])
+            key, doc = table_doc(sc.name, results)
+            docs[key] = doc
+            if out_dir is not None:
+                bar.set_label(f"writing {sc.name}")
+                cfg = files.make_config(case_spec, results, command=NAME,
+                                        extra={"log_every": every,
+                                               "log_dt": every * sc.dt})
+                written += files.save_case(Path(out_dir) / sc.name, case, cfg)
+                release_memory()
+            if not args.json:
+                bar.bar.clear()
+                print(format_report(summ, sc))
+                print()
+            del case, results
+        del todo
+        cert_note = None
+        if out_dir is not None and args.certificate and LEARNING in laws:
+            bar.set_label("ILC certificate")
+            bar.bar.refresh()
+            cert, source = files.cached_certificate()
+            files.write_netcdf(Path(out_dir) / files.CERTIFICATE_FILE,
+                               files.certificate_layout(cert))
+            written += files.write_payloads(out_dir, [
+                ("ilc_certificate.json", files.to_json(cert.to_dict(), indent=1) + "\n")]
+                + files.figure_payloads(files.certificate_figures(cert), dpi=110))
+            how = "read from the cache" if source == "cache" else "computed"
+            verdict = "holds" if cert.holds else "DOES NOT HOLD"
+            cert_note = f"ILC certificate ({how}): sup = {cert.sup:.4f}, {verdict}"
     finally:
         wall = bar.close()
-    runs, case_docs = [], []
-    for sc, results in cases_run:
-        case_spec = spec.replace(trajectory=sc.trajectory.name,
-                                 disturbance=sc.disturbance.name)
-        summ = files.summary(results, case_spec)
-        runs += summ["runs"]
-        case_docs.append(summ["case"])
-        if out_dir is not None:
-            use_agg()
-            files.save_run(Path(out_dir) / sc.name, results,
-                           files.make_config(case_spec, results, command=NAME))
-        if not args.json:
-            print(format_report(summ, sc))
-            print()
-    table = paper_summary(cases_run)
+    table = summary_table(docs)
     if out_dir is not None:
+        rate = ("every sample" if every == 1
+                else f"every {every}th sample ({every * 0.01:g} s)")
+        note = (f"Time series stored at {rate}; metrics from every sample (dt = 0.01 s)."
+                + (f" {cert_note}." if cert_note else ""))
+        files.atomic_write_text(Path(out_dir) / "tables.md",
+                                tables_markdown(docs, wall_s=wall, note=note))
+        files.atomic_write_text(Path(out_dir) / "tables.json",
+                                files.to_json(docs_for_json(docs), indent=1) + "\n")
         files.atomic_write_text(Path(out_dir) / "summary.txt", table + "\n")
         files.atomic_write_text(Path(out_dir) / "summary.json",
                                 files.to_json({"runs": runs, "cases": case_docs}, indent=1)
                                 + "\n")
-        print(f"auvctl {NAME}: wrote {len(cases_run)} case folders and summary files to "
-              f"{out_dir}", file=sys.stderr)
+        size = sum(p.stat().st_size for p in Path(out_dir).rglob("*") if p.is_file())
+        print(f"auvctl {NAME}: wrote {len(docs)} case folders, tables.md, tables.json and "
+              f"the figures to {out_dir} ({size / 1e6:.1f} MB)", file=sys.stderr)
     if args.json:
-        sys.stdout.write(files.to_json({"runs": runs, "cases": case_docs}) + "\n")
+        sys.stdout.write(files.to_json({"runs": runs, "cases": case_docs,
+                                        "tables": docs_for_json(docs)}) + "\n")
     else:
         print("Summary (totals over t ≥ 100 s; ours beside the paper's):")
         print(table)
+        if cert_note:
+            print(cert_note)
     if not args.quiet:
         print(f"auvctl {NAME}: {n_runs} runs in {wall:.1f} s", file=sys.stderr)
     return 0
+
+
+def _drain(todo):
+    """Items of a list, each dropped from it once taken (its memory freed after use), or
+    of an iterator."""
+    if isinstance(todo, list):
+        while todo:
+            yield todo.pop(0)
+    else:
+        yield from todo
+
+
+def docs_for_json(docs: dict) -> dict:
+    """tables.json: {"tableN": {"ours": {column: metrics}, "paper": {…}, "ratios": {"ours",
+    "paper"}}} — exactly those keys per table, in table order."""
+    return {key: {"ours": d["ours"], "paper": d["paper"], "ratios": d["ratios"]}
+            for key, d in sorted(docs.items())}

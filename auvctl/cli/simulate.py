@@ -19,6 +19,7 @@ import sys
 from .. import results as files
 from ..errors import FieldError
 from ..ilc import LearningError, learn
+from ..ilc_methods import learn_method
 from ..report import format_report
 from ..simulator import simulate
 from ..startup import blend_info, blend_input
@@ -128,10 +129,15 @@ def run(args: argparse.Namespace) -> int:
                     res, info={**res.info, "startup_blend": startup}))
                 continue
             try:
-                res = learn(sc, spec.iterations, base=law, ilc=spec.learning(),
-                            init=built.ilc_init, strict=spec.strict, path=spec.sim_path,
-                            progress=lambda d, n, b=done: bar(b + d), name=name,
-                            startup_time=startup)
+                if spec.ilc_method == "serial":        # the paper's law, with every option
+                    res = learn(sc, spec.iterations, base=law, ilc=spec.learning(),
+                                init=built.ilc_init, strict=spec.strict, path=spec.sim_path,
+                                progress=lambda d, n, b=done: bar(b + d), name=name,
+                                startup_time=startup)
+                else:                                  # beyond the paper, each its defaults
+                    res = learn_method(sc, spec.iterations, method=spec.ilc_method, base=law,
+                                       path=spec.sim_path, name=name,
+                                       progress=lambda d, n, b=done: bar(b + d))
             except LearningError as exc:     # keep and write the trials already done
                 res, failure = exc.result, exc
             learning.append(res)

@@ -1,0 +1,62 @@
+"""``auvctl ilc-design``: design the learning filter L and the Q filter for a case.
+
+Chooses L = γ·Ĉ⁻¹ (an approximate inverse of the belief closed loop's map C within the
+learning bandwidth, per path-frame axis and coupled) and Q (cutoff, order) that make the
+predicted per-trial contraction at the disturbance line as small as possible, subject to the
+frequency-domain certificate (sup of |Q|·|1 − L·C| and σ̄ of the coupled map ≤ 1 − margin)
+over the parameter-uncertainty set (:func:`auvctl.ilc_methods.design`). Prints the design, its
+certificate and the predicted contraction; exit 0 when a certified design exists, 1 when not.
+With no options: the paper's helical dive with Disturbance 1, base DIARC.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from .. import results as files
+from ..errors import FieldError
+from ..ilc_methods import design
+from ..spec import RunSpec
+from .common import add_output_arguments, add_run_arguments, check_out_dir, spec_from_args
+
+NAME = "ilc-design"
+FIELDS = ("trajectory", "disturbance", "dt", "deviation", "seed", "vehicle", "gains", "base")
+
+
+def register(sub) -> None:
+    p = sub.add_parser(NAME, help="design L and Q for the model-based learning law, certified",
+                       description=__doc__.split("\n\n")[1])
+    add_run_arguments(p, FIELDS)
+    p.add_argument("--margin", default="0.1",
+                   help="certificate margin: every bound must be <= 1 - margin (default 0.1)")
+    add_output_arguments(p, "write design.txt and design.json here")
+    p.set_defaults(func=run)
+
+
+def _margin(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        v = float("nan")
+    if not 0 <= v < 1:
+        raise FieldError("margin", text, "must be a number in [0, 1)")
+    return v
+
+
+def run(args: argparse.Namespace) -> int:
+    spec = spec_from_args(args, RunSpec(duration=1000.0))
+    margin = _margin(args.margin)
+    out_dir = check_out_dir(args.out) if args.out is not None else None
+    built = spec.build()
+    d = design(built.scenario, base=spec.base, margin=margin)
+    if out_dir is not None:
+        files.write_payloads(out_dir, [("design.txt", d.format() + "\n"),
+                                       ("design.json", files.to_json(d.to_dict(), indent=1)
+                                        + "\n")])
+    if args.json:
+        sys.stdout.write(files.to_json({"runs": [], "design": d.to_dict(),
+                                        "spec": spec.to_dict()}) + "\n")
+    else:
+        print(d.format())
+    return 0 if d.certified else 1
