@@ -58,10 +58,8 @@ from . import disturbance as dist_mod
 from . import frequency as freq
 from . import model, simulator
 from .compiled import compile_loop, cse_function
-from .controllers.base import LawContext
-from .guidance import kinematics_law
 from .ilc import ILCResult, LearningError, SerialILC, ilc_input, serial_update, taper
-from .params import THETA_SLICES, ParamSymbols, lumped
+from .params import ParamSymbols
 from .scenarios import Scenario
 from .simulator import N_ILC, SimResult, SimulationError, simulate
 
@@ -70,7 +68,7 @@ __all__ = ["METHODS", "ModelILC", "RobustILC", "GradientILC", "Surrogate", "Desi
            "inverse_filter", "apply_filter", "estimate_disturbance"]
 
 AXES = freq.AXES
-N_D = 5                                   # generalised force channels Du, Dv, Dw, Dq, Dr
+N_D = simulator.N_D                       # generalised force channels Du, Dv, Dw, Dq, Dr
 
 
 # --------------------------------------------------------------------------------------------
@@ -190,37 +188,10 @@ def filtered_update(U, errors, t, cfg: SerialILC, dt, bank: _FilterBank) -> np.n
 
 
 def _surrogate_step(scenario: Scenario, law) -> ca.Function:
-    """The belief closed-loop step ``(z, t, [ilc; d], world) -> (z_next, log)``: as
-    :func:`auvctl.simulator.build_step` but the plant uses the belief's coefficients and the
-    disturbance is the held input d (5 generalised forces)."""
-    nc = law.state_size()
-    nz = model.NX + model.NU + nc
-    z = ca.SX.sym("z", nz)
-    t = ca.SX.sym("t")
-    u_in = ca.SX.sym("u_in", N_ILC + N_D)
-    ilc, dext = u_in[:N_ILC], u_in[N_ILC:]
-    layout = simulator.world_layout(len(scenario.disturbance.phase))
-    world = ca.SX.sym("world", layout["phase"].stop)
-    x, tau_prev, c = z[0:10], z[10:13], z[13:]
-    lo, hi = world[layout["theta_lo"]], world[layout["theta_hi"]]
-    p_bel = ParamSymbols(world[layout["belief"]])
-    theta_belief = tuple(ca.vertcat(*th) for th in lumped(p_bel))
-    kin = kinematics_law(t, x, ilc, p_bel, tau_prev, scenario.trajectory, scenario.kinematics,
-                         model_theta=law.model_theta(c, theta_belief))
-    nu_d = kin["nu_d"]
-    e = ca.vertcat(x[5] - nu_d[0], x[8] - nu_d[1], x[9] - nu_d[2])   # Eq. 18
-    phi = model.regressors(x, kin["nu_d_dot"])
-    ctx = LawContext(t=t, state=x, e=e, nu_d=nu_d, nu_d_dot=kin["nu_d_dot"], phi=phi,
-                     theta_belief=theta_belief,
-                     theta_lo=tuple(lo[sl] for sl in THETA_SLICES),
-                     theta_hi=tuple(hi[sl] for sl in THETA_SLICES), dt=scenario.dt)
-    tau = simulator.saturate(law.control(ctx, c), scenario.limits.tau_max)
-    c_next = law.update(ctx, c, tau)
-    x_next = model.rk4(lambda tt, xx: model.rhs(xx, tau, dext, p_bel), x, scenario.dt, t)
-    err = ca.vertcat(kin["eta1e"], kin["theta_e"], kin["psi_e"])
-    log = ca.vertcat(x, tau, err, nu_d, law.log(c))
-    return ca.Function("surrogate_step", [z, t, u_in, world],
-                       [ca.vertcat(x_next, tau, c_next), log])
+    """The belief closed-loop step ``(z, t, [ilc; d], world) -> (z_next, log)``: the
+    simulator's step with the plant on the belief's coefficients and the disturbance the held
+    input d (5 generalised forces)."""
+    return simulator.build_step(scenario, law, plant="belief")
 
 
 def _force_estimator(dt: float) -> ca.Function:

@@ -300,20 +300,3 @@ def paper_summary(cases: list) -> str:
         key, doc = table_doc(sc.name, results)
         docs[key] = doc
     return summary_table(docs)
-
-
-def montecarlo_table(res) -> str:
-    """The printed summary of a Monte Carlo study."""
-    lines = [f"Monte Carlo: {res.scenario.name}, {res.runs} samples, seed {res.seed}, "
-             f"{res.info.get('wall_s', 0):.1f} s",
-             f"{'controller':<11}{'median MAE':>12}{'p95 MAE':>10}{'worst MAE':>11}"
-             f"{'median MSE':>12}{'p95 MSE':>10}{'worst MSE':>11}{'failed':>8}"]
-    for c in res.controllers:
-        s = res.summary[c]
-        a, b = s["total_mae"], s["total_mse"]
-        lines.append(f"{c:<11}{a['median']:>12.4g}{a['p95']:>10.4g}{a['worst']:>11.4g}"
-                     f"{b['median']:>12.4g}{b['p95']:>10.4g}{b['worst']:>11.4g}{s['failed']:>8d}")
-    for a, row in res.wins.items():
-        for b, frac in row.items():
-            lines.append(f"{a} beats {b} (lower total MAE) in {100 * frac:.1f} % of samples")
-    return "\n".join(lines)

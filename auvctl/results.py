@@ -68,22 +68,31 @@ def _file_mode() -> int:
     return 0o666 & ~mask
 
 
-def atomic_write_bytes(path, data: bytes) -> Path:
-    """Write ``data`` to ``path`` atomically (temp file in the same folder + os.replace)."""
+@contextlib.contextmanager
+def atomic_path(path):
+    """Yield a temporary path in ``path``'s folder; on success it gets the usual file mode
+    and replaces ``path`` (os.replace, atomic); on any failure it is removed."""
     path = Path(path)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    os.close(fd)
     try:
+        yield tmp
         os.chmod(tmp, _file_mode())
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
         os.replace(tmp, path)
     except BaseException:
         with contextlib.suppress(OSError):
             os.unlink(tmp)
         raise
-    return path
+
+
+def atomic_write_bytes(path, data: bytes) -> Path:
+    """Write ``data`` to ``path`` atomically (temp file in the same folder, flushed and
+    fsynced, then os.replace)."""
+    with atomic_path(path) as tmp, open(tmp, "wb") as fh:
+        fh.write(data)
+        fh.flush()
+        os.fsync(fh.fileno())
+    return Path(path)
 
 
 def atomic_write_text(path, text: str) -> Path:
@@ -472,35 +481,26 @@ def write_layout(path, layout: Layout) -> Path:
 
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    os.close(fd)
-    try:
-        with netCDF4.Dataset(tmp, "w", format="NETCDF4") as nc:
-            for name, (values, attrs) in layout.coords.items():
-                values = np.asarray(values)
-                nc.createDimension(name, len(values))
-                if values.dtype.kind in "US":
-                    var = nc.createVariable(name, str, (name,))
-                    var[:] = np.asarray(values, dtype=object)
-                else:
-                    var = nc.createVariable(name, values.dtype, (name,))
-                    var[:] = values
-                var.setncatts(attrs)
-            for name, dims, attrs, blocks in layout.variables:
-                var = nc.createVariable(name, "f8", dims, fill_value=np.nan,
-                                        chunksizes=_chunks(dims, layout.shape(dims)),
-                                        **NC_ENCODING)
-                var.set_auto_mask(False)
-                var.setncatts(attrs)
-                for index, block in blocks:
-                    var[index] = block
-            nc.setncatts(layout.attrs)
-        os.chmod(tmp, _file_mode())
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
-        raise
+    with atomic_path(path) as tmp, netCDF4.Dataset(tmp, "w", format="NETCDF4") as nc:
+        for name, (values, attrs) in layout.coords.items():
+            values = np.asarray(values)
+            nc.createDimension(name, len(values))
+            if values.dtype.kind in "US":
+                var = nc.createVariable(name, str, (name,))
+                var[:] = np.asarray(values, dtype=object)
+            else:
+                var = nc.createVariable(name, values.dtype, (name,))
+                var[:] = values
+            var.setncatts(attrs)
+        for name, dims, attrs, blocks in layout.variables:
+            var = nc.createVariable(name, "f8", dims, fill_value=np.nan,
+                                    chunksizes=_chunks(dims, layout.shape(dims)),
+                                    **NC_ENCODING)
+            var.set_auto_mask(False)
+            var.setncatts(attrs)
+            for index, block in blocks:
+                var[index] = block
+        nc.setncatts(layout.attrs)
     return path
 
 
@@ -626,16 +626,8 @@ def write_netcdf(path, data) -> Path:
     for name, var in data.data_vars.items():
         if var.dtype.kind == "f":
             enc[name] = {**NC_ENCODING, "chunksizes": _chunks(var.dims, var.shape)}
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    os.close(fd)
-    try:
+    with atomic_path(path) as tmp:
         data.to_netcdf(tmp, engine="netcdf4", encoding=enc)
-        os.chmod(tmp, _file_mode())
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
-        raise
     return path
 
 

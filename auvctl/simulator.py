@@ -146,14 +146,27 @@ def saturate(tau_cmd, tau_max):
                       ca.fmin(ca.fmax(tau_cmd[2], -tau_max[2]), tau_max[2]))
 
 
-def build_step(scenario: Scenario, law) -> ca.Function:
-    """The closed-loop step ``(z, t, ilc, world) -> (z_next, log)`` as an SX Function."""
+N_D = 5      # generalised forces of an external-force input (Du, Dv, Dw, Dq, Dr)
+
+
+def build_step(scenario: Scenario, law, plant: str = "true") -> ca.Function:
+    """The closed-loop step ``(z, t, ilc, world) -> (z_next, log)`` as an SX Function.
+
+    ``plant="true"`` (the simulator): the plant has the true parameters and the scenario's
+    disturbance. ``plant="belief"``: the plant has the controller's belief parameters and the
+    disturbance is a held input, the step's ``ilc`` input then being [ilc (9); D (5)] — the
+    trial replayed on the controller's own model (used by model-based learning). The
+    controller side is the same expression either way.
+    """
+    if plant not in ("true", "belief"):
+        raise ValueError(f"plant: {plant!r}: allowed: true, belief")
     nc = law.state_size()
     n_phase = len(scenario.disturbance.phase)
     nz = model.NX + model.NU + nc
     z = ca.SX.sym("z", nz)
     t = ca.SX.sym("t")
-    ilc = ca.SX.sym("ilc", N_ILC)
+    u_in = ca.SX.sym("ilc", N_ILC + (N_D if plant == "belief" else 0))
+    ilc = u_in[:N_ILC]
     layout = world_layout(n_phase)
     world = ca.SX.sym("world", layout["phase"].stop)
     x, tau_prev, c = z[Z_STATE], z[Z_TAU_PREV], z[Z_CONTROLLER.start:]
@@ -174,15 +187,19 @@ def build_step(scenario: Scenario, law) -> ca.Function:
     tau = saturate(tau_cmd, scenario.limits.tau_max)
     c_next = law.update(ctx, c, tau)
 
-    def plant(tt, xx):
-        d = scenario.disturbance.expr(tt, xx[5:10], p_true, phase)
-        return model.rhs(xx, tau, d, p_true)
+    if plant == "true":
+        def rhs(tt, xx):
+            d = scenario.disturbance.expr(tt, xx[5:10], p_true, phase)
+            return model.rhs(xx, tau, d, p_true)
+    else:
+        def rhs(tt, xx):
+            return model.rhs(xx, tau, u_in[N_ILC:], p_bel)
 
-    x_next = model.rk4(plant, x, scenario.dt, t)
+    x_next = model.rk4(rhs, x, scenario.dt, t)
     err = ca.vertcat(kin["eta1e"], kin["theta_e"], kin["psi_e"])
     log = ca.vertcat(x, tau, err, nu_d, law.log(c))
-    return ca.Function("closed_loop_step", [z, t, ilc, world],
-                       [ca.vertcat(x_next, tau, c_next), log],
+    return ca.Function("closed_loop_step" if plant == "true" else "belief_replay_step",
+                       [z, t, u_in, world], [ca.vertcat(x_next, tau, c_next), log],
                        ["z", "t", "ilc", "world"], ["z_next", "log"])
 
 
