@@ -12,6 +12,7 @@ from .compiled import CompileError
 from .controllers import DIARC, ISMC, DIARCGains, ISMCGains
 from .errors import FieldError
 from .guidance import KinematicsGains
+from .ilc_methods import learn
 from .params import AUVParams, make_belief
 from .reference import Trajectory
 from .scenarios import Limits, Scenario
@@ -20,7 +21,8 @@ from .spec import RunSpec
 
 __all__ = ["AUVParams", "make_belief", "Trajectory", "Scenario", "Limits", "KinematicsGains",
            "simulate", "SimResult", "SimulationError", "DIARC", "DIARCGains", "ISMC",
-           "ISMCGains", "CompileError", "FieldError", "RunSpec", "reference", "disturbance",
+           "ISMCGains", "CompileError", "FieldError", "RunSpec", "learn", "reference",
+           "disturbance",
            "plots", "__version__"]
 
 _RENAMED = {"io": "results"}     # old module name -> new (deprecated aliases, see CHANGELOG)

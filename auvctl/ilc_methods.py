@@ -56,12 +56,14 @@ import numpy as np
 from . import controllers as ctrl_mod
 from . import disturbance as dist_mod
 from . import frequency as freq
+from . import ilc as ilc_serial
 from . import model, simulator
 from .compiled import compile_loop, cse_function
 from .ilc import ILCResult, LearningError, SerialILC, ilc_input, serial_update, taper
 from .params import ParamSymbols
 from .scenarios import Scenario
 from .simulator import N_ILC, SimResult, SimulationError, simulate
+from .spec import RunSpec
 
 __all__ = ["METHODS", "ModelILC", "RobustILC", "GradientILC", "Surrogate", "Design",
            "learn_method", "design", "belief_scenario", "belief_linearization",
@@ -863,3 +865,61 @@ def design(scenario: Scenario | None = None, base: str = "diarc", margin: float 
                   predicted=chosen["predicted"], asymptotic=chosen["asymptotic"],
                   candidates=[{k: v for k, v in c.items() if k != "entries"} for c in cands],
                   seconds=time.perf_counter() - t0)
+
+
+# --------------------------------------------------------------------------------------------
+# one entry point for every learning law
+# --------------------------------------------------------------------------------------------
+def learn(spec_or_scenario, iterations: int | None = None, base=None, method: str = "serial",
+          **kw) -> ILCResult:
+    """Learning over repeated trials: ``auvctl.learn``.
+
+    Parameters
+    ----------
+    spec_or_scenario : RunSpec or Scenario
+        A :class:`auvctl.RunSpec` brings its scenario, ``iterations``, ``base``, learning law
+        (``ilc_method``, ``ilc_gains``, ``ilc_cutoff``, ``ilc_window``), ``ilc_init``, the
+        start-up blend and ``strict``; explicit arguments override them.
+    iterations : int, optional
+        Learning trials after trial 0 (default 1, or the spec's).
+    base : str or DynamicsLaw, optional
+        The law learned on (default ``"diarc"``: LARC), or the spec's.
+    method : str
+        A key of :data:`METHODS` (``"serial"``, the paper's, by default; a spec's
+        ``ilc_method`` when a spec is given and ``method`` is not).
+    **kw
+        Passed on: to :func:`auvctl.ilc.learn` for ``"serial"`` (``ilc``, ``init``,
+        ``strict``, ``path``, ``progress``, ``trial_scenario``, ``noise``, ``startup_time``,
+        ``name``), else to :func:`learn_method`.
+
+    Returns
+    -------
+    ILCResult
+        Trial 0 is the base law alone (equal to ``auvctl.simulate``), then one trial per
+        learning iteration, each from the same initial state with a fresh controller state.
+    """
+    if isinstance(spec_or_scenario, RunSpec):
+        spec = spec_or_scenario
+        run = spec.build()
+        scenario = run.scenario
+        iterations = spec.iterations if iterations is None else iterations
+        base = spec.base if base is None else base
+        if method == "serial":          # the spec names its law unless one is asked for
+            method = spec.ilc_method
+        if method == "serial":
+            kw.setdefault("ilc", spec.learning())
+            kw.setdefault("init", run.ilc_init)
+            kw.setdefault("strict", spec.strict)
+            kw.setdefault("path", spec.sim_path)
+            if spec.startup_blend:
+                kw.setdefault("startup_time", spec.startup_time)
+    elif isinstance(spec_or_scenario, Scenario):
+        scenario = spec_or_scenario
+    else:
+        raise ValueError(f"spec_or_scenario must be a RunSpec or a Scenario, got "
+                         f"{type(spec_or_scenario).__name__}")
+    iterations = 1 if iterations is None else iterations
+    base = "diarc" if base is None else base
+    if method == "serial":
+        return ilc_serial.learn(scenario, iterations, base=base, **kw)
+    return learn_method(scenario, iterations, method=method, base=base, **kw)

@@ -128,3 +128,17 @@ def test_bad_ilc_method_flags(capsys, args, flag):
 def test_spec_methods_match_the_library():
     from auvctl import ilc_methods, spec
     assert set(spec.ILC_METHODS) == set(ilc_methods.METHODS)
+
+
+def test_top_level_learn_takes_a_spec_or_a_scenario():
+    import auvctl
+    spec = auvctl.RunSpec(duration=150.0, dt=0.05, controller=("larc",), iterations=1,
+                          ilc_gains=(0.5, 0.5, 0.5))
+    from_spec = auvctl.learn(spec)
+    sc = spec.build().scenario
+    direct = learn(sc, 1, ilc=SerialILC(gains=(0.5, 0.5, 0.5)))
+    assert from_spec.totals == pytest.approx(direct.totals, abs=1e-12)
+    assert from_spec.totals[0] == pytest.approx(simulate(sc, "diarc").metrics.total_mae,
+                                                abs=1e-12)
+    with pytest.raises(ValueError, match="RunSpec or a Scenario"):
+        auvctl.learn("helical")
