@@ -14,7 +14,6 @@ Usage: ``python analysis/ilc_convergence.py [--out DIR] [--quick]``.
 from __future__ import annotations
 
 import argparse
-import json
 import time
 import warnings
 from pathlib import Path
@@ -23,20 +22,7 @@ import numpy as np
 
 from auvctl import frequency as fq
 from auvctl import plots as pf
-
-
-def _jsonable(obj):
-    if isinstance(obj, dict):
-        return {str(k): _jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_jsonable(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return _jsonable(obj.tolist())
-    if isinstance(obj, complex):
-        return {"re": obj.real, "im": obj.imag}
-    if isinstance(obj, np.generic):
-        return obj.item()
-    return obj
+from auvctl.results import to_json
 
 
 def main(argv=None) -> int:
@@ -91,8 +77,8 @@ def main(argv=None) -> int:
     text.append(f"\n(total {time.perf_counter() - t0:.1f} s)")
     report = "\n".join(text)
     (out / "certificate.txt").write_text(report + "\n", encoding="utf-8")
-    (out / "certificate.json").write_text(json.dumps(_jsonable(
-        {"certificate": cert.to_dict(), "sweep": rows, "contraction": meas}), indent=1),
+    (out / "certificate.json").write_text(to_json(
+        {"certificate": cert.to_dict(), "sweep": rows, "contraction": meas}, indent=1),
         encoding="utf-8")
     pf.convergence_bound(cert).savefig(out / "bound.png", dpi=120)
     pf.nyquist_disc(cert).savefig(out / "nyquist.png", dpi=120)

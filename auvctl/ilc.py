@@ -45,6 +45,7 @@ from .simulator import (
     N_ILC,
     SimResult,
     SimulationError,
+    decimate,
     simulate,
 )
 from .startup import blend_info, blend_input
@@ -174,6 +175,14 @@ class SerialILC:
         self.validate_for(dt)
         return butter(self.order, self.cutoff_hz, fs=1.0 / dt, output="sos")
 
+    def apply_q(self, V: np.ndarray, dt: float) -> np.ndarray:
+        """Q applied to the (n, k) signal ``V`` along time: Q0 forward and backward
+        (``sosfiltfilt``, zero phase), with an odd extension over ≈ 3 periods of the cut-off so
+        the end of the run has no edge step."""
+        from scipy.signal import sosfiltfilt
+        padlen = min(int(math.ceil(3.0 / (self.cutoff_hz * dt))), V.shape[0] - 1)
+        return sosfiltfilt(self.q_sos(dt), V, axis=0, padtype="odd", padlen=padlen)
+
     def q_response(self, freq_hz, dt: float) -> np.ndarray:
         """The effective (two-pass) Q = |Q0(e^{jωdt})|² at ``freq_hz`` (real, zero phase)."""
         from scipy.signal import sosfreqz
@@ -291,7 +300,6 @@ def serial_update(U: np.ndarray, errors: np.ndarray, t: np.ndarray, cfg: SerialI
     The taper w is applied before Q, so the start-up transient never reaches the filter, and
     after it, so U_{j+1}(t) = 0 exactly for t ≤ t0.
     """
-    from scipy.signal import sosfiltfilt
     U = _check_u(U)
     errors = np.asarray(errors, dtype=float)
     if errors.ndim != 2 or errors.shape[0] != U.shape[0] or errors.shape[1] < 3:
@@ -302,12 +310,7 @@ def serial_update(U: np.ndarray, errors: np.ndarray, t: np.ndarray, cfg: SerialI
     E = -errors[:, 0:3]                                         # Eq. (3): reference − output
     w = taper(t, cfg.window)[:, None]
     V = w * (U + np.asarray(cfg.gains)[None, :] * E)            # Eq. (4), inside Q
-    n = V.shape[0]
-    sos = cfg.q_sos(dt)
-    # odd extension over ≈ 3 periods of the cut-off, so the end of the run has no edge step
-    padlen = min(int(math.ceil(3.0 / (cfg.cutoff_hz * dt))), n - 1)
-    Vf = sosfiltfilt(sos, V, axis=0, padtype="odd", padlen=padlen)
-    return w * Vf
+    return w * cfg.apply_q(V, dt)
 
 
 def ilc_input(U: np.ndarray, dt: float, cfg: SerialILC | None = None) -> np.ndarray:
@@ -416,7 +419,8 @@ def learn(scenario: Scenario, iterations: int = 1, base="diarc", ilc: SerialILC 
           init=None, strict: bool = False, path: str = "auto", progress=None,
           trial_scenario: Callable[[int], Scenario] | None = None,
           noise: SensorNoise | None = None, seed: int | None = None,
-          name: str | None = None, startup_time: float | None = None) -> ILCResult:
+          name: str | None = None, startup_time: float | None = None,
+          log_every: int = 1, update: Callable | None = None) -> ILCResult:
     """Serial learning over repeated trials of ``scenario`` on the dynamics law ``base``.
 
     Parameters
@@ -453,6 +457,16 @@ def learn(scenario: Scenario, iterations: int = 1, base="diarc", ilc: SerialILC 
         original reference (Eq. 3). Not applied when trajectory and initial state are a paper
         case's. Every trial's ``info["startup_blend"]`` and the result's ``info`` state T or
         None.
+    log_every : int
+        Store each trial (and its input) every ``log_every``-th sample
+        (:func:`auvctl.simulator.decimate`), after its update has used every sample; at most
+        one full-rate trial is held at a time. ``feedforward`` stays at full rate.
+    update : callable, optional
+        ``update(j, U, trial, errors, t) -> U_next``, the learning law between trials
+        (default the serial law of Eq. 4,
+        :func:`serial_update` with ``ilc``): j the trial index, U its (n, 3) shift, ``trial``
+        its full-rate SimResult, ``errors`` what the law measures (with ``noise``), t the
+        sample times. :mod:`auvctl.ilc_methods` passes its laws here.
 
     Returns
     -------
@@ -465,6 +479,9 @@ def learn(scenario: Scenario, iterations: int = 1, base="diarc", ilc: SerialILC 
     """
     if not isinstance(scenario, Scenario):
         raise ValueError(f"scenario must be a Scenario, got {type(scenario).__name__}")
+    if isinstance(log_every, bool) or not isinstance(log_every, (int, np.integer)) \
+            or log_every < 1:
+        raise ValueError(f"log_every must be a positive integer, got {log_every!r}")
     if isinstance(iterations, bool) or not isinstance(iterations, (int, np.integer)) \
             or iterations < 0:
         raise ValueError(f"iterations must be an integer >= 0, got {iterations!r}")
@@ -504,7 +521,8 @@ def learn(scenario: Scenario, iterations: int = 1, base="diarc", ilc: SerialILC 
                          info={"wall_s": time.perf_counter() - t_wall,
                                "noise": None if noise is None else vars(noise).copy(),
                                "non_repeating": trial_scenario is not None,
-                               "startup_blend": blend_info(scenario, startup_time)})
+                               "startup_blend": blend_info(scenario, startup_time),
+                               "log_every": int(log_every)})
 
     for j in range(total):
         sc = scenario if trial_scenario is None else trial_scenario(j)
@@ -522,10 +540,13 @@ def learn(scenario: Scenario, iterations: int = 1, base="diarc", ilc: SerialILC 
         except SimulationError as exc:
             raise LearningError(f"learning trial {first + j} (iteration {first + j}, "
                                 f"{len(trials)} trials done) failed: {exc}", partial(U)) from exc
-        trials.append(res)
-        inputs.append(u_in if u_in is not None else np.zeros((n, N_ILC)))
         err = res.errors if noise is None else noise.apply(res.errors, first + j)
-        U = serial_update(U, err, t_all, cfg, dt)
+        U = (serial_update(U, err, t_all, cfg, dt) if update is None      # Eq. (4),
+             else _check_u(update(j, U, res, err, t_all), "update(...)"))  # every sample
+        trials.append(decimate(res, log_every))          # then stored at the chosen rate
+        inputs.append(np.ascontiguousarray(u_in[::log_every]) if u_in is not None
+                      else np.zeros((len(trials[-1].t), N_ILC)))
+        res = err = u_in = held = None                   # the full-rate trial can go now
         if progress is not None:
             progress(j + 1, total)
     return partial(U)

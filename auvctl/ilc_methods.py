@@ -62,7 +62,7 @@ from .compiled import compile_loop, cse_function
 from .ilc import ILCResult, LearningError, SerialILC, ilc_input, serial_update, taper
 from .params import ParamSymbols
 from .scenarios import Scenario
-from .simulator import N_ILC, SimResult, SimulationError, simulate
+from .simulator import N_ILC, SimResult, SimulationError
 from .spec import RunSpec
 
 __all__ = ["METHODS", "ModelILC", "RobustILC", "GradientILC", "Surrogate", "Design",
@@ -180,13 +180,10 @@ def _bank(scenario, base, gain, cutoff_hz, order, diagonal) -> _FilterBank:
 
 def filtered_update(U, errors, t, cfg: SerialILC, dt, bank: _FilterBank) -> np.ndarray:
     """Eq. (4) with a dynamic L: U_{j+1} = w·Q[w·(U_j + L(jω)·E_j)], L applied by FFT."""
-    from scipy.signal import sosfiltfilt
     E = -np.asarray(errors, dtype=float)[:, 0:3]              # Eq. (3)
     w = taper(t, cfg.window)[:, None]
     V = w * (U + bank.L_apply(w * E))                          # Eq. (4), inside Q
-    sos = cfg.q_sos(dt)
-    padlen = min(int(math.ceil(3.0 / (cfg.cutoff_hz * dt))), V.shape[0] - 1)
-    return w * sosfiltfilt(sos, V, axis=0, padtype="odd", padlen=padlen)
+    return w * cfg.apply_q(V, dt)
 
 
 def _surrogate_step(scenario: Scenario, law) -> ca.Function:
@@ -284,8 +281,25 @@ def _surrogate(scenario, base) -> Surrogate:
 # --------------------------------------------------------------------------------------------
 # configurations
 # --------------------------------------------------------------------------------------------
+class _SavedConfig:
+    """What every method's configuration shares: its record in saved results."""
+
+    def to_dict(self) -> dict:
+        """The configuration as saved with results (``method`` names the class)."""
+        return {"method": self.__class__.__name__, **dataclasses.asdict(self)}
+
+
+class _FilterConfig(_SavedConfig):
+    """Configurations with a Q filter (``cutoff_hz``, ``order``) and a start-up ``window``."""
+
+    def serial(self) -> SerialILC:
+        """The serial law's Q and window (unit gains): Q applied by its ``apply_q``."""
+        return SerialILC(gains=(1.0, 1.0, 1.0), cutoff_hz=self.cutoff_hz, order=self.order,
+                         window=self.window)
+
+
 @dataclass(frozen=True)
-class ModelILC:
+class ModelILC(_FilterConfig):
     """Model-based ILC with virtual trials on the belief surrogate.
 
     Parameters
@@ -309,17 +323,10 @@ class ModelILC:
     virtual: int = 2
     diagonal: bool = False
 
-    def serial(self) -> SerialILC:
-        return SerialILC(gains=(1.0, 1.0, 1.0), cutoff_hz=self.cutoff_hz, order=self.order,
-                         window=self.window)
-
-    def to_dict(self) -> dict:
-        """The configuration as saved with results (``method`` names the class)."""
-        return {"method": self.__class__.__name__, **dataclasses.asdict(self)}
 
 
 @dataclass(frozen=True)
-class RobustILC:
+class RobustILC(_FilterConfig):
     """Learning of what repeats (see the module docstring).
 
     Parameters
@@ -339,17 +346,9 @@ class RobustILC:
     order: int = 2
     window: tuple = (10.0, 40.0)
 
-    def serial(self) -> SerialILC:
-        return SerialILC(gains=(1.0, 1.0, 1.0), cutoff_hz=self.cutoff_hz, order=self.order,
-                         window=self.window)
-
-    def to_dict(self) -> dict:
-        """The configuration as saved with results (``method`` names the class)."""
-        return {"method": self.__class__.__name__, **dataclasses.asdict(self)}
-
 
 @dataclass(frozen=True)
-class GradientILC:
+class GradientILC(_SavedConfig):
     """Adjoint (gradient) ILC on the nonlinear trial map of the belief closed loop.
 
     The shift is U = w·(B a): a (m × 3) coefficients of cubic B-splines on knots every
@@ -399,10 +398,6 @@ class GradientILC:
     along: str = "model"
     chunk: int = 500
     precondition: bool = True
-
-    def to_dict(self) -> dict:
-        """The configuration as saved with results (``method`` names the class)."""
-        return {"method": self.__class__.__name__, **dataclasses.asdict(self)}
 
 
 # --------------------------------------------------------------------------------------------
@@ -464,7 +459,6 @@ class _RobustMethod:
 
     def update(self, j, U, trial, t):
         from scipy.ndimage import uniform_filter1d
-        from scipy.signal import sosfiltfilt
         b, dt = self.bank, self.scenario.dt
         w = taper(t, self.cfg.window)[:, None]
         e = np.asarray(trial.errors)[:, 0:3]
@@ -484,9 +478,7 @@ class _RobustMethod:
         self.info["gain_at_lines"].append(g[lines].tolist())
         target = -np.einsum("fij,fj->fi", b.L, g * r)            # −Ĉ⁻¹ g r
         Ut = np.fft.irfft(target, b.nfft, axis=0)[:U.shape[0]]
-        sos = self.serial.q_sos(dt)
-        padlen = min(int(math.ceil(3.0 / (self.cfg.cutoff_hz * dt))), U.shape[0] - 1)
-        return w * sosfiltfilt(sos, w * Ut, axis=0, padtype="odd", padlen=padlen)
+        return w * self.serial.apply_q(w * Ut, dt)
 
 
 def _bspline_basis(t: np.ndarray, h: float):
@@ -696,37 +688,27 @@ def learn_method(scenario: Scenario, iterations: int = 1, method: str = "model",
     if config is None and options:
         config = _CONFIGS[method](**options)
     m = METHODS[method](scenario, base, config)
-    n, dt = scenario.n_steps, scenario.dt
-    t = np.arange(n) * dt
-    U = np.zeros((n, 3))
-    trials, inputs, update_s = [], [], []
-    t_wall = time.perf_counter()
+    update_s: list = []
 
-    def result(Unext):
-        return ILCResult(trials=list(trials), inputs=list(inputs), feedforward=Unext,
-                         config=m.cfg, base=str(base), scenario=scenario,
-                         info={"wall_s": time.perf_counter() - t_wall, "method": method,
-                               "update_s": list(update_s),
-                               "non_repeating": trial_scenario is not None,
-                               "notes": dict(getattr(m, "info", {}))})
+    def timed_update(j, U, trial, errors, t):
+        if j == iterations:            # after the last trial: no update is asked for
+            return U
+        t0 = time.perf_counter()
+        U_next = m.update(j, U, trial, t)
+        update_s.append(time.perf_counter() - t0)
+        return U_next
 
-    for j in range(iterations + 1):
-        sc = scenario if trial_scenario is None else trial_scenario(j)
-        u_in = None if j == 0 else ilc_input(U, dt)
-        try:
-            res = simulate(sc, base, ilc=u_in, iteration=j, path=path)
-        except SimulationError as exc:
-            raise LearningError(f"learning trial {j} failed: {exc}", result(U)) from exc
-        res = dataclasses.replace(res, controller=name or res.controller)
-        trials.append(res)
-        inputs.append(u_in if u_in is not None else np.zeros((n, N_ILC)))
-        if j < iterations:
-            t0 = time.perf_counter()
-            U = m.update(j, U, res, t)
-            update_s.append(time.perf_counter() - t0)
-        if progress is not None:
-            progress(j + 1, iterations + 1)
-    return result(U)
+    def labelled(res):
+        return dataclasses.replace(res, config=m.cfg, base=str(base), info={
+            **res.info, "method": method, "update_s": list(update_s),
+            "notes": dict(getattr(m, "info", {}))})
+
+    try:
+        res = ilc_serial.learn(scenario, iterations, base=base, trial_scenario=trial_scenario,
+                               path=path, progress=progress, name=name, update=timed_update)
+    except LearningError as exc:
+        raise LearningError(str(exc), labelled(exc.result)) from exc.__cause__
+    return labelled(res)
 
 
 # --------------------------------------------------------------------------------------------

@@ -17,15 +17,17 @@ import ctypes
 import ctypes.util
 import dataclasses
 import sys
-import time
 from dataclasses import dataclass
 
 import numpy as np
 
-from .ilc import ILCResult, SerialILC, ilc_input, serial_update
+from .ilc import ILCResult, SerialILC, learn
 from .paper import CASES
 from .scenarios import Scenario
-from .simulator import SimResult, simulate
+from .simulator import decimate, simulate
+
+__all__ = ["run_cases", "iter_cases", "learn_stored", "decimate", "release_memory",
+           "CaseRun", "LEARNING", "PAPER_ITERATIONS", "LOG_EVERY"]
 
 LEARNING = "larc"
 PAPER_ITERATIONS = 2          # Table 4 reports LARC after one and after two learning trials
@@ -46,73 +48,29 @@ def release_memory() -> None:
         pass
 
 
-def decimate(result: SimResult, every: int) -> SimResult:
-    """A copy of ``result`` whose time series keep samples 0, k, 2k, … (k = ``every``).
-
-    The metrics, violations and saturation fractions are the full-rate ones (taken before);
-    ``info["log_every"]`` multiplies. The arrays are copies, so the full-rate ones can be freed.
-    """
-    if isinstance(every, bool) or not isinstance(every, (int, np.integer)) or every < 1:
-        raise ValueError(f"every must be a positive integer, got {every!r}")
-    info = dict(result.info)
-    if every == 1:
-        return result
-    info.setdefault("saturation_fraction", result.saturation_fraction())
-    info.setdefault("n_steps", len(result.t))
-    info["log_every"] = int(info.get("log_every", 1)) * int(every)
-
-    def cut(a):
-        return np.ascontiguousarray(np.asarray(a)[::every])
-
-    return dataclasses.replace(
-        result, t=cut(result.t), state=cut(result.state), tau=cut(result.tau),
-        errors=cut(result.errors), nu_d=cut(result.nu_d),
-        internals={k: cut(v) for k, v in (result.internals or {}).items()}, info=info)
-
-
 def learn_stored(scenario: Scenario, iterations: int = PAPER_ITERATIONS, base="diarc",
                  ilc: SerialILC | None = None, log_every: int = 1, progress=None,
                  name: str = LEARNING, path: str = "auto",
                  keep_feedforward: bool = True) -> ILCResult:
-    """Serial learning (:func:`auvctl.ilc.learn`, trial 0 without feedforward) whose trials
-    are stored every ``log_every``-th sample.
+    """:func:`auvctl.ilc.learn` with its trials stored every ``log_every``-th sample, and the
+    heap returned to the system after each trial (:func:`release_memory`).
 
-    Each trial runs at full rate; the update U_{j+1} = Q[U_j + L·E_j] (Eq. 4) uses every
-    sample of its errors, and only then is the trial decimated (:func:`decimate`), so at most
-    one full-rate trial is held at a time. The numbers equal ``learn``'s; the stored inputs
-    are decimated like the trials. The learned shift for the next trial (``feedforward``) is
-    kept at full rate (to resume from) unless ``keep_feedforward`` is False; then it is
-    decimated like the trials too (``info["feedforward_every"]``), and cannot be resumed
-    from.
+    The update U_{j+1} = Q[U_j + L·E_j] (Eq. 4) uses every sample of each trial. The learned
+    shift for the next trial (``feedforward``) is kept at full rate (to resume from) unless
+    ``keep_feedforward`` is False; then it is decimated like the trials too
+    (``info["feedforward_every"]``), and cannot be resumed from.
     """
-    cfg = SerialILC() if ilc is None else ilc
-    dt, n = scenario.dt, scenario.n_steps
-    cfg.validate_for(dt)
-    U = np.zeros((n, 3))
-    t_all = np.arange(n) * dt
-    trials, inputs = [], []
-    t_wall = time.perf_counter()
-    total = int(iterations) + 1
-    for j in range(total):
-        u_in = None if j == 0 else ilc_input(U, dt, cfg)
-        res = simulate(scenario, base, ilc=u_in, iteration=j, path=path)
-        res = dataclasses.replace(res, controller=name)
-        U = serial_update(U, res.errors, t_all, cfg, dt)               # Eq. (4), full rate
-        trials.append(decimate(res, log_every))
-        inputs.append(np.zeros((len(trials[-1].t), 9)) if u_in is None
-                      else np.ascontiguousarray(u_in[::log_every]))
-        del res, u_in
+    def released(done, total):
         release_memory()
         if progress is not None:
-            progress(j + 1, total)
-    base_name = base if isinstance(base, str) else getattr(base, "name", type(base).__name__)
+            progress(done, total)
+
+    res = learn(scenario, iterations, base=base, ilc=ilc, path=path, progress=released,
+                name=name, log_every=log_every)
     ff_every = 1 if keep_feedforward else int(log_every)
-    return ILCResult(trials=trials, inputs=inputs,
-                     feedforward=U if ff_every == 1 else np.ascontiguousarray(U[::ff_every]),
-                     config=cfg, base=base_name, scenario=scenario,
-                     info={"wall_s": time.perf_counter() - t_wall, "noise": None,
-                           "non_repeating": False, "startup_blend": None,
-                           "log_every": int(log_every), "feedforward_every": ff_every})
+    return dataclasses.replace(
+        res, feedforward=np.ascontiguousarray(res.feedforward[::ff_every]),
+        info={**res.info, "feedforward_every": ff_every})
 
 
 @dataclass

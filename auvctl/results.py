@@ -107,7 +107,7 @@ def to_json(obj, **kw) -> str:
 
 def jsonable(obj):
     """``obj`` with numpy values as Python numbers, tuples as lists, non-finite floats as
-    None."""
+    None, complex numbers as ``{"re", "im"}``."""
     if isinstance(obj, dict):
         return {str(k): jsonable(v) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):
@@ -120,6 +120,8 @@ def jsonable(obj):
         return int(obj)
     if isinstance(obj, (float, np.floating)):
         return float(obj) if math.isfinite(obj) else None
+    if isinstance(obj, (complex, np.complexfloating)):
+        return {"re": jsonable(obj.real), "im": jsonable(obj.imag)}
     if obj is None or isinstance(obj, str):
         return obj
     return str(obj)

@@ -17,6 +17,7 @@ CasADi's VM; Python only moves preallocated blocks between chunks.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 import warnings
 from dataclasses import dataclass, field
@@ -112,6 +113,30 @@ class SimResult:
             return list(self.info["saturation_fraction"])
         tm = (limits or self.scenario.limits).tau_max
         return [float(np.mean(mask)) for mask in _saturation_masks(self.tau, tm)]
+
+
+def decimate(result: SimResult, every: int) -> SimResult:
+    """A copy of ``result`` whose time series keep samples 0, k, 2k, … (k = ``every``).
+
+    The metrics, violations and saturation fractions are the full-rate ones (taken before);
+    ``info["log_every"]`` multiplies. The arrays are copies, so the full-rate ones can be freed.
+    """
+    if isinstance(every, bool) or not isinstance(every, (int, np.integer)) or every < 1:
+        raise ValueError(f"every must be a positive integer, got {every!r}")
+    info = dict(result.info)
+    if every == 1:
+        return result
+    info.setdefault("saturation_fraction", result.saturation_fraction())
+    info.setdefault("n_steps", len(result.t))
+    info["log_every"] = int(info.get("log_every", 1)) * int(every)
+
+    def cut(a):
+        return np.ascontiguousarray(np.asarray(a)[::every])
+
+    return dataclasses.replace(
+        result, t=cut(result.t), state=cut(result.state), tau=cut(result.tau),
+        errors=cut(result.errors), nu_d=cut(result.nu_d),
+        internals={k: cut(v) for k, v in (result.internals or {}).items()}, info=info)
 
 
 def world_layout(n_phase: int) -> dict:
