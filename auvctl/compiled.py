@@ -51,6 +51,8 @@ from typing import NamedTuple
 import casadi as ca
 import numpy as np
 
+from .errors import FieldError
+
 __all__ = ["CompileError", "Source", "cache_dir", "compiler", "compile_function",
            "compile_loop", "compile_sources", "function_source", "loop_source",
            "generate_source", "cse_function", "FLAGS", "BufferedFunction"]
@@ -216,13 +218,15 @@ def loop_source(step: ca.Function, n: int) -> Source:
     ``simulator.build_step`` makes it.
     """
     if step.n_in() != 4 or step.n_out() != 2:
-        raise ValueError(f"loop step must map (z, t, ilc, world) -> (z_next, log), got {step}")
+        raise FieldError("step", step, "a loop step must map (z, t, ilc, world) -> "
+                         "(z_next, log)", "compiled.loop_source")
     for i in range(4):
         if not step.sparsity_in(i).is_dense() or step.size2_in(i) != 1:
-            raise ValueError(f"loop step input {i} must be a dense column, got "
-                             f"{step.size_in(i)}")
+            raise FieldError("step", step, f"a loop step's input {i} must be a dense column, "
+                             f"got {step.size_in(i)}", "compiled.loop_source")
     if step.size1_in(1) != 1 or step.size_out(0) != step.size_in(0):
-        raise ValueError("loop step needs a scalar t and z_next shaped like z")
+        raise FieldError("step", step, "a loop step needs a scalar t and z_next shaped like z",
+                         "compiled.loop_source")
     t0 = time.perf_counter()
     sname = step.name()
     name = f"{sname}_loop{n}"
@@ -457,6 +461,12 @@ def _generation_failed(name, fallback, exc, opt, strict):
                       "error": msg}
 
 
+def _buffer(a) -> str:
+    """A buffer as said in a message: dtype, size and layout (not its values)."""
+    layout = "" if a.flags.c_contiguous else ", not C-contiguous"
+    return f"{a.dtype} array of {a.size} values{layout}"
+
+
 class BufferedFunction:
     """Evaluate a Function on numpy buffers without DM conversions.
 
@@ -478,13 +488,15 @@ class BufferedFunction:
         written into ``outs``."""
         for i, a in enumerate(args):
             if not (a.flags.c_contiguous and a.dtype == np.float64 and a.size >= self.nnz_in[i]):
-                raise ValueError(f"input {i} of {self.fn.name()} needs {self.nnz_in[i]} "
-                                 "contiguous float64 values")
+                raise FieldError(f"args[{i}]", _buffer(a), f"input {i} of {self.fn.name()} "
+                                 f"needs {self.nnz_in[i]} contiguous float64 values",
+                                 "BufferedFunction")
             self._buf.set_arg(i, memoryview(a))
         for i, a in enumerate(outs):
             if not (a.flags.c_contiguous and a.dtype == np.float64 and a.size >= self.nnz_out[i]):
-                raise ValueError(f"output {i} of {self.fn.name()} needs {self.nnz_out[i]} "
-                                 "contiguous float64 values")
+                raise FieldError(f"outs[{i}]", _buffer(a), f"output {i} of {self.fn.name()} "
+                                 f"needs {self.nnz_out[i]} contiguous float64 values",
+                                 "BufferedFunction")
             self._buf.set_res(i, memoryview(a))
         self._eval()
         if self._buf.ret() != 0:

@@ -5,6 +5,9 @@ as attributes (``params.m11``... for the paper's vehicle) and its model as
 ``params.vehicle``; :func:`auvctl.params.inertia_of` gives a channel's inertia for any
 vehicle. The paper's disturbances take optional phases of their sinusoids (zero reproduces
 the paper) so Monte Carlo studies can vary them without a new expression.
+
+Bad input raises :class:`auvctl.errors.FieldError`; a disturbance function that fails or
+returns the wrong shape names the field ``disturbance``, as every front end does.
 """
 
 from __future__ import annotations
@@ -15,6 +18,7 @@ from typing import Callable
 import casadi as ca
 import numpy as np
 
+from .errors import FieldError, check_choice, check_sequence
 from .params import ParamSymbols, inertia_of
 
 N_PHASES = 2  # phases of the 0.3 rad/s and the 0.1 rad/s components
@@ -40,10 +44,8 @@ class Disturbance:
     phase: tuple = field(default=())
 
     def __post_init__(self) -> None:
-        ph = tuple(float(p) for p in self.phase)
-        if not all(np.isfinite(ph)):
-            raise ValueError(f"Disturbance.phase must be finite, got {self.phase!r}")
-        object.__setattr__(self, "phase", ph)
+        object.__setattr__(self, "phase", check_sequence(
+            self.phase, "phase", None, "Disturbance", what="finite numbers (rad)"))
 
     def expr(self, t, nu, params, phase=None):
         """Symbolic D (5×1); ``phase`` defaults to the stored numeric phases."""
@@ -52,26 +54,27 @@ class Disturbance:
         try:
             out = self.func(t, nu, params, phase)
         except Exception as exc:
-            raise ValueError(f"disturbance {self.name!r} raised "
-                             f"{type(exc).__name__}: {exc}") from exc
+            raise FieldError("disturbance", self.name, f"raised {type(exc).__name__}: {exc}",
+                             "Disturbance") from exc
         if not isinstance(out, (tuple, list)) or len(out) != 5:
-            raise ValueError(f"disturbance {self.name!r} must return (Du, Dv, Dw, Dq, Dr), got "
+            raise FieldError("disturbance", self.name, "must return (Du, Dv, Dw, Dq, Dr), got "
                              f"{type(out).__name__}"
-                             + (f" of length {len(out)}" if hasattr(out, "__len__") else ""))
+                             + (f" of length {len(out)}" if hasattr(out, "__len__") else ""),
+                             "Disturbance")
         try:
             d = ca.vertcat(*[ca.SX(o) if not isinstance(o, (ca.SX, ca.MX)) else o for o in out])
         except Exception as exc:
-            raise ValueError(f"disturbance {self.name!r} must return CasADi expressions or "
-                             f"numbers: {exc}") from exc
+            raise FieldError("disturbance", self.name, "must return CasADi expressions or "
+                             f"numbers: {exc}", "Disturbance") from exc
         if d.shape != (5, 1):
-            raise ValueError(f"disturbance {self.name!r} must return five scalars, got {d.shape}")
+            raise FieldError("disturbance", self.name, f"must return five scalars, got shape "
+                             f"{d.shape}", "Disturbance")
         return d
 
     def with_phase(self, phase) -> Disturbance:
-        phase = tuple(float(p) for p in phase)
-        if len(phase) != len(self.phase):
-            raise ValueError(f"disturbance {self.name!r} takes {len(self.phase)} phases, "
-                             f"got {len(phase)}")
+        phase = check_sequence(phase, "phase", len(self.phase), "Disturbance.with_phase",
+                               what=f"finite numbers (rad), the phases of disturbance "
+                                    f"{self.name!r}")
         return Disturbance(self.name, self.func, phase)
 
     def evaluate(self, t: float, nu, params) -> np.ndarray:
@@ -118,17 +121,17 @@ def none() -> Disturbance:
 
 def paper(number: int, phase=(0.0, 0.0)) -> Disturbance:
     """Disturbance 1 (Eq. 34) or 2 (Eq. 35) of the paper."""
+    check_choice(number, "number", (1, 2), "disturbance.paper")
     if number == 1:
         return Disturbance("1", _paper1, tuple(phase))
-    if number == 2:
-        return Disturbance("2", _paper2, tuple(phase))
-    raise ValueError(f"paper disturbance must be 1 or 2, got {number!r}")
+    return Disturbance("2", _paper2, tuple(phase))
 
 
 def user(func: Callable, name: str | None = None) -> Disturbance:
     """Wrap a user function ``func(t, nu, params) -> (Du, Dv, Dw, Dq, Dr)``."""
     if not callable(func):
-        raise ValueError(f"disturbance must be callable, got {type(func).__name__}")
+        raise FieldError("func", func, f"must be a callable f(t, nu, params), got a "
+                         f"{type(func).__name__}", "disturbance.user")
     return Disturbance(name or getattr(func, "__name__", "user"),
                        lambda t, nu, params, phase: func(t, nu, params))
 
@@ -143,5 +146,5 @@ def resolve(spec) -> Disturbance:
         return paper(int(spec))
     if callable(spec):
         return user(spec)
-    raise ValueError(f"disturbance must be None, 'none', 1, 2 or a callable f(t, nu, params), "
-                     f"got {spec!r}")
+    raise FieldError("disturbance", spec, "allowed: None, 'none', 1, 2, '1', '2', a Disturbance "
+                     "or a callable f(t, nu, params)", "disturbance.resolve")

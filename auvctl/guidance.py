@@ -19,12 +19,12 @@ saturation; with the same model on both sides it is m11/m22 ≈ 0.81 < 1.
 
 from __future__ import annotations
 
-import math
 from dataclasses import asdict, dataclass
 
 import casadi as ca
 
 from . import model
+from .errors import check_number
 from .reference import path_angles
 
 
@@ -45,10 +45,7 @@ class KinematicsGains:
 
     def __post_init__(self) -> None:
         for name, value in asdict(self).items():
-            if not (isinstance(value, (int, float)) and not isinstance(value, bool)
-                    and math.isfinite(value) and value > 0):
-                raise ValueError(f"KinematicsGains.{name} must be a finite number > 0, "
-                                 f"got {value!r}")
+            check_number(value, name, "KinematicsGains", positive=True)
 
     def to_dict(self) -> dict:
         return asdict(self)

@@ -12,6 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .errors import FieldError, check_number
+
 AXES = ("x", "y", "z", "theta", "psi")
 T_START = 100.0
 
@@ -60,7 +62,7 @@ class RunningMetrics:
     """
 
     def __init__(self, t_start: float = T_START) -> None:
-        self.t_start = float(t_start)
+        self.t_start = check_number(t_start, "t_start", "RunningMetrics", note="s")
         self.count = 0
         self.t_last: float | None = None
         # running sums of |e| and e² per axis, each with its Neumaier compensation term
@@ -88,9 +90,9 @@ class RunningMetrics:
     def result(self) -> Metrics:
         """MAE and MSE per axis (mean over the counted samples) and their totals (sums)."""
         if not self.count:
-            raise ValueError(f"no samples with t >= {self.t_start} s (the run ends at "
-                             f"{self.t_last or 0:.2f} s); metrics need a longer duration "
-                             "or a smaller t_start")
+            raise FieldError("t_start", self.t_start, f"no samples with t >= {self.t_start} s "
+                             f"(the run ends at {self.t_last or 0:.2f} s); metrics need a "
+                             "longer duration or a smaller t_start", "RunningMetrics")
         total = self._sum + self._comp
         mae = {a: float(total[0, i]) / self.count for i, a in enumerate(AXES)}
         mse = {a: float(total[1, i]) / self.count for i, a in enumerate(AXES)}

@@ -15,6 +15,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
+from .errors import FieldError
 from .params import AUVParams, ParamSymbols
 from .vehicle import CHANNELS, NX, STATE_NAMES, State, Values
 from .vehicles import PAPER
@@ -137,7 +138,10 @@ class AUVModel:
 
 
 def _vec(a, n: int, name: str) -> np.ndarray:
-    a = np.asarray(a, dtype=float).ravel()
-    if a.shape != (n,):
-        raise ValueError(f"{name} must have {n} entries, got shape {a.shape}")
-    return a
+    try:
+        flat = np.asarray(a, dtype=float).ravel()
+    except (TypeError, ValueError):
+        raise FieldError(name, a, f"must be {n} numbers", "AUVModel") from None
+    if flat.shape != (n,):
+        raise FieldError(name, a, f"must have {n} entries, got shape {flat.shape}", "AUVModel")
+    return flat

@@ -1,44 +1,29 @@
 """Vehicle parameter values, the controller's belief about them, and the parameter bounds.
 
 Values belong to a vehicle model (:mod:`auvctl.vehicle`); without one it is the paper's
-(:mod:`auvctl.vehicles.paper`). All values are SI. The module-level tables below
-(``FIELDS``, ``LUMPED_SIZES``, ``THETA_NAMES``…) describe the paper's vehicle and are kept for
-code written against it; vehicle-generic code asks the vehicle (``params.vehicle.sizes``).
+(:mod:`auvctl.vehicles.paper`). All values are SI. The module-level tables below (``FIELDS``,
+``HYDRO``, ``LUMPED_SIZES``) describe the paper's vehicle and are kept for code written against
+it; vehicle-generic code asks the vehicle (``params.vehicle.sizes``). Bad values raise
+:class:`auvctl.errors.FieldError` naming the field.
 """
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
 
+from .errors import FieldError, check_choice, check_number
 from .vehicle import Vehicle
 from .vehicles import BUILTIN, PAPER, resolve
 
 # The paper's vehicle, derived from its model file (the one source of truth)
 FIELDS = PAPER.names
-INERTIAS = tuple(PAPER.inertia.values())
+# its hydrodynamic coefficients: deviation class "rotational" without the inertias m55, m66
 HYDRO = tuple(n for n in FIELDS if PAPER.by_name[n].deviation == "rotational"
-              and n not in INERTIAS)
-CHANNELS = PAPER.actuated                     # the actuated channels, in θ order
-CHANNEL_INERTIA = tuple(PAPER.inertia[c] for c in CHANNELS)  # Θ_i of each channel (Eq. 18)
+              and n not in PAPER.inertia.values())
 LUMPED_SIZES = PAPER.sizes                    # (5, 5, 4)
-N_THETA = PAPER.n_theta                       # 14
-INERTIA_INDEX = tuple(n - 1 for n in LUMPED_SIZES)   # Θ_i is the last entry of θ_i
-THETA_SLICES = PAPER.theta_slices
-FIELD_UNITS = {n: PAPER.by_name[n].unit for n in FIELDS}
-FIELD_TEX = {n: PAPER.tex(n) for n in FIELDS}
-# readable names of each lumped entry ("m33-m11", "Mq", ...), in θ order
-THETA_NAMES = tuple(tuple(PAPER.label(n) for n in names) for names in PAPER.theta_names)
-
-
-def _check_finite(owner: str, name: str, value: float) -> None:
-    if not isinstance(value, (int, float, np.floating, np.integer)) or isinstance(value, bool):
-        raise ValueError(f"{owner}.{name} must be a real number, got {value!r}")
-    if not math.isfinite(value):
-        raise ValueError(f"{owner}.{name} must be finite, got {value!r}")
 
 
 class AUVParams:
@@ -57,20 +42,19 @@ class AUVParams:
         vehicle = PAPER if vehicle is None else vehicle.validate()
         unknown = sorted(set(values) - set(vehicle.names))
         if unknown:
-            raise ValueError(f"unknown AUVParams field(s) {unknown} for vehicle "
-                             f"{vehicle.name!r}; allowed: {', '.join(vehicle.names)}")
+            raise FieldError(unknown[0], values[unknown[0]], f"unknown field(s) {unknown} for "
+                             f"vehicle {vehicle.name!r}; allowed: {', '.join(vehicle.names)}",
+                             "AUVParams")
         missing = [n for n in vehicle.names if n not in values]
         if missing:
-            raise ValueError(f"AUVParams for vehicle {vehicle.name!r} lacks {', '.join(missing)}")
+            raise FieldError(missing[0], None, f"not given: AUVParams for vehicle "
+                             f"{vehicle.name!r} lacks {', '.join(missing)}", "AUVParams")
         inertias = set(vehicle.inertia.values())
         for name in vehicle.names:
-            value = values[name]
-            _check_finite("AUVParams", name, value)
             sign = "positive" if name in inertias else vehicle.by_name[name].sign
-            if sign == "positive" and value <= 0:
-                raise ValueError(f"AUVParams.{name} must be > 0 (an inertia), got {value!r}")
-            if sign == "nonnegative" and value < 0:
-                raise ValueError(f"AUVParams.{name} must be >= 0, got {value!r}")
+            check_number(values[name], name, "AUVParams", positive=sign == "positive",
+                         nonnegative=sign == "nonnegative",
+                         note="an inertia" if name in inertias else "")
         object.__setattr__(self, "vehicle", vehicle)
         object.__setattr__(self, "_values", {n: values[n] for n in vehicle.names})
 
@@ -114,11 +98,15 @@ class AUVParams:
     @classmethod
     def from_vector(cls, vec, vehicle: Vehicle | None = None) -> AUVParams:
         vehicle = PAPER if vehicle is None else vehicle
-        vec = np.asarray(vec, dtype=float).ravel()
-        if vec.shape != (len(vehicle.names),):
-            raise ValueError(f"AUVParams vector must have {len(vehicle.names)} entries, got "
-                             f"{vec.shape}")
-        return cls(vehicle, **{f: float(v) for f, v in zip(vehicle.names, vec, strict=True)})
+        why = (f"must be {len(vehicle.names)} numbers, the parameters of vehicle "
+               f"{vehicle.name!r} in declaration order")
+        try:
+            flat = np.asarray(vec, dtype=float).ravel()
+        except (TypeError, ValueError):
+            raise FieldError("vec", vec, why, "AUVParams") from None
+        if flat.shape != (len(vehicle.names),):
+            raise FieldError("vec", vec, f"{why} (got shape {flat.shape})", "AUVParams")
+        return cls(vehicle, **{f: float(v) for f, v in zip(vehicle.names, flat, strict=True)})
 
     def to_dict(self) -> dict:
         return dict(self._values)
@@ -128,10 +116,11 @@ class AUVParams:
 
     def scaled(self, factors: dict) -> AUVParams:
         """A copy with each named field multiplied by its factor."""
-        unknown = set(factors) - set(self.vehicle.names)
+        unknown = sorted(set(factors) - set(self.vehicle.names))
         if unknown:
-            raise ValueError(f"unknown AUVParams field(s) {sorted(unknown)}; allowed: "
-                             f"{self.vehicle.names}")
+            raise FieldError(unknown[0], factors[unknown[0]], f"unknown field(s) {unknown} for "
+                             f"vehicle {self.vehicle.name!r}; allowed: "
+                             f"{', '.join(self.vehicle.names)}", "AUVParams.scaled")
         return self.replace(**{k: self._values[k] * v for k, v in factors.items()})
 
 
@@ -162,12 +151,14 @@ def vehicle_from_record(record) -> Vehicle:
     if not record or record.get("path") is None:
         name = (record or {}).get("name", "paper")
         if name not in BUILTIN:
-            raise ValueError(f"vehicle {name!r} is not built in and the record has no file")
+            raise FieldError("name", name, "is not a built-in vehicle and the record has no "
+                             f"file (path); built in: {', '.join(BUILTIN)}",
+                             "params.vehicle_from_record")
         return BUILTIN[name]
     vehicle = resolve(record["path"])
     if record.get("sha256") and vehicle.sha256 != record["sha256"]:
-        raise ValueError(f"the model file {record['path']} changed since the run (SHA-256 "
-                         "differs)")
+        raise FieldError("path", record["path"], "the model file changed since the run "
+                         "(SHA-256 differs)", "params.vehicle_from_record")
     return vehicle
 
 
@@ -196,10 +187,7 @@ class Deviation:
 
     def __post_init__(self) -> None:
         for name in ("inertia", "rotational"):
-            value = getattr(self, name)
-            _check_finite("Deviation", name, value)
-            if not 0 <= value < 1:
-                raise ValueError(f"Deviation.{name} must be in [0, 1), got {value!r}")
+            check_number(getattr(self, name), name, "Deviation", minimum=0, below=1)
 
     def max_for(self, field: str, vehicle: Vehicle | None = None) -> float:
         cls = (PAPER if vehicle is None else vehicle).by_name[field].deviation
@@ -257,13 +245,11 @@ def make_belief(true: AUVParams, mode: DeviationMode = "paper", seed: int | None
         inertia and damping). ``none``: belief = truth. ``random``: each δ drawn
         independently, uniform in [−δ_max, δ_max], from ``numpy.random.default_rng(seed)``.
     """
-    if mode not in ("paper", "none", "random"):
-        raise ValueError(f"deviation mode must be one of 'paper', 'none', 'random', got {mode!r}")
+    check_choice(mode, "mode", ("paper", "none", "random"), "params.make_belief")
     if mode == "random" and seed is None:
-        raise ValueError("deviation mode 'random' needs a seed (an int), got seed=None")
-    _check_finite("make_belief", "restoring_margin", restoring_margin)
-    if not 0 <= restoring_margin < 1:
-        raise ValueError(f"restoring_margin must be in [0, 1), got {restoring_margin!r}")
+        raise FieldError("seed", seed, "deviation mode 'random' needs a seed (an int)",
+                         "params.make_belief")
+    check_number(restoring_margin, "restoring_margin", "params.make_belief", minimum=0, below=1)
     vehicle = true.vehicle
     rng = np.random.default_rng(seed) if mode == "random" else None
     values, lo, hi = {}, [], []

@@ -3,15 +3,20 @@
 Path angles (Section 2.2): θ_d = atan(−ż_d / √(ẋ_d² + ẏ_d²)), ψ_d = atan2(ẏ_d, ẋ_d);
 U_d = √(ẋ_d² + ẏ_d² + ż_d²). Every derivative is exact (CasADi differentiation in t); at the
 joints of a piecewise trajectory the branch that starts there applies (right-sided).
+
+Bad input raises :class:`auvctl.errors.FieldError`; a trajectory that is not usable (its
+function fails, returns the wrong shape, or the path is not trackable) names the field
+``trajectory``, as every front end does.
 """
 
 from __future__ import annotations
 
-import math
 from typing import Callable
 
 import casadi as ca
 import numpy as np
+
+from .errors import FieldError, check_number
 
 MAX_PITCH_DEG = 30.0  # Assumption 1
 
@@ -23,8 +28,9 @@ def piecewise(t, breaks, pieces):
     starts at a joint apply there, so derivatives are right-sided.
     """
     if len(pieces) != len(breaks) + 1:
-        raise ValueError(f"piecewise needs len(breaks) + 1 pieces, got {len(pieces)} pieces "
-                         f"for {len(breaks)} breaks")
+        raise FieldError("pieces", len(pieces), f"is the number of pieces; must be "
+                         f"len(breaks) + 1 = {len(breaks) + 1} for {len(breaks)} breaks",
+                         "reference.piecewise")
     out = pieces[-1]
     for b, piece in zip(reversed(breaks), reversed(pieces[:-1]), strict=True):
         out = ca.if_else(t < b, piece, out)
@@ -59,30 +65,29 @@ class Trajectory:
     """
 
     def __init__(self, func: Callable, duration: float, name: str = "custom") -> None:
-        if not (isinstance(duration, (int, float, np.integer, np.floating))
-                and not isinstance(duration, bool) and math.isfinite(duration) and duration > 0):
-            raise ValueError(f"Trajectory.duration must be a finite number > 0 s, got {duration!r}")
+        self.duration = check_number(duration, "duration", "Trajectory", positive=True,
+                                     note="s")
         self.func = func
-        self.duration = float(duration)
         self.name = name
         t = ca.SX.sym("t")
+        what = f"trajectory function {_function_name(func)}"
         try:
             out = func(t)
         except Exception as exc:  # user code: report which function failed and why
-            raise ValueError(f"trajectory function {getattr(func, '__name__', func)!r} "
-                             f"raised {type(exc).__name__}: {exc}") from exc
+            raise FieldError("trajectory", name, f"{what} raised {type(exc).__name__}: {exc}",
+                             "Trajectory") from exc
         if not isinstance(out, (tuple, list)) or len(out) != 3:
             n = len(out) if hasattr(out, "__len__") else "?"
-            raise ValueError("trajectory function must return (x_d, y_d, z_d), got "
-                             f"{type(out).__name__} of length {n}")
+            raise FieldError("trajectory", name, f"{what} must return (x_d, y_d, z_d), got "
+                             f"{type(out).__name__} of length {n}", "Trajectory")
         try:
             pos = ca.vertcat(*[ca.SX(o) for o in out])
         except Exception as exc:
-            raise ValueError("trajectory function must return CasADi expressions or numbers: "
-                             f"{exc}") from exc
+            raise FieldError("trajectory", name, f"{what} must return CasADi expressions or "
+                             f"numbers: {exc}", "Trajectory") from exc
         if pos.shape != (3, 1):
-            raise ValueError("trajectory function must return three scalars, got shape "
-                             f"{pos.shape}")
+            raise FieldError("trajectory", name, f"{what} must return three scalars, got shape "
+                             f"{pos.shape}", "Trajectory")
         vel = ca.jacobian(pos, t)
         acc = ca.jacobian(vel, t)
         theta_d, psi_d, U_d = path_angles(vel)
@@ -139,12 +144,16 @@ class Trajectory:
 
     def check(self, dt: float = 0.1, max_pitch_deg: float = MAX_PITCH_DEG,
               min_speed: float = 1e-3) -> None:
-        """Sample the reference and raise ValueError if it is not trackable.
+        """Sample the reference and raise :class:`~auvctl.errors.FieldError` (field
+        ``trajectory``) if it is not trackable.
 
         Checks finiteness, |θ_d| ≤ ``max_pitch_deg`` (Assumption 1) and U_d ≥ ``min_speed``
         (ψ_d is undefined where the horizontal speed vanishes). :class:`auvctl.Scenario` calls
         it once per trajectory (``Scenario.replace`` keeping the trajectory does not re-check).
         """
+        check_number(dt, "dt", "Trajectory.check", positive=True, note="s")
+        check_number(max_pitch_deg, "max_pitch_deg", "Trajectory.check", positive=True)
+        check_number(min_speed, "min_speed", "Trajectory.check", nonnegative=True, note="m/s")
         # sampled in blocks, so the check's memory does not grow with the horizon
         n = int(np.ceil(self.duration / dt))          # len(np.arange(0.0, duration, dt))
         worst_h, worst_p = (np.inf, 0.0), (-np.inf, 0.0)
@@ -154,7 +163,8 @@ class Trajectory:
             vel = self.velocity(ts)
             if not np.all(np.isfinite(pos)) or not np.all(np.isfinite(vel)):
                 k = int(np.argmax(~np.all(np.isfinite(np.hstack([pos, vel])), axis=1)))
-                raise ValueError(f"trajectory {self.name!r} is not finite at t = {ts[k]:.2f} s")
+                raise FieldError("trajectory", self.name, f"is not finite at t = {ts[k]:.2f} s",
+                                 "Trajectory")
             horiz = np.hypot(vel[:, 0], vel[:, 1])
             k = int(np.argmin(horiz))
             if horiz[k] < worst_h[0]:
@@ -164,13 +174,20 @@ class Trajectory:
             if pitch[k] > worst_p[0]:
                 worst_p = (pitch[k], ts[k])
         if worst_h[0] < min_speed:
-            raise ValueError(f"trajectory {self.name!r}: horizontal speed {worst_h[0]:.3g} m/s "
+            raise FieldError("trajectory", self.name, f"horizontal speed {worst_h[0]:.3g} m/s "
                              f"at t = {worst_h[1]:.2f} s is below {min_speed} m/s, so ψ_d is "
-                             "undefined; the path must keep moving horizontally")
+                             "undefined; the path must keep moving horizontally", "Trajectory")
         if worst_p[0] > max_pitch_deg:
-            raise ValueError(f"trajectory {self.name!r} needs |θ_d| = {worst_p[0]:.1f}° at "
+            raise FieldError("trajectory", self.name, f"needs |θ_d| = {worst_p[0]:.1f}° at "
                              f"t = {worst_p[1]:.2f} s, beyond the ±{max_pitch_deg:.0f}° of "
-                             "Assumption 1")
+                             "Assumption 1", "Trajectory")
+
+
+def _function_name(func) -> str:
+    """``'name'`` of a user function, with its file when it has one (``'f' (path/file.py)``)."""
+    code = getattr(func, "__code__", None)
+    where = f" ({code.co_filename})" if code is not None else ""
+    return f"{getattr(func, '__name__', func)!r}{where}"
 
 
 def _combined(t):

@@ -9,14 +9,13 @@ from __future__ import annotations
 
 import contextvars
 import dataclasses
-import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from . import disturbance as dist_mod
 from . import reference
-from .errors import FieldError
+from .errors import FieldError, check_number, check_sequence
 from .guidance import KinematicsGains
 from .params import AUVParams, Belief, make_belief
 
@@ -46,23 +45,13 @@ class Limits:
     qr_max: float = 0.5
 
     def __post_init__(self) -> None:
-        tm = tuple(self.tau_max)
-        if len(tm) != 3:
-            raise ValueError(f"Limits.tau_max needs 3 values (tau1, tau2, tau3), got {tm!r}")
-        for i, v in enumerate(tm):
-            _positive(f"Limits.tau_max[{i}]", v)
-        object.__setattr__(self, "tau_max", tuple(float(v) for v in tm))
-        for name in ("pitch_max_deg", "u_max", "vw_max", "qr_max"):
-            _positive(f"Limits.{name}", getattr(self, name))
-        if self.pitch_max_deg >= 90:
-            raise ValueError(f"Limits.pitch_max_deg must be < 90, got {self.pitch_max_deg!r}")
-
-
-def _positive(name: str, v) -> None:
-    owner, _, field_name = name.rpartition(".")
-    if not (isinstance(v, (int, float, np.floating, np.integer)) and not isinstance(v, bool)
-            and math.isfinite(v) and v > 0):
-        raise FieldError(field_name, v, "must be a finite number > 0", owner)
+        object.__setattr__(self, "tau_max", check_sequence(
+            self.tau_max, "tau_max", 3, "Limits", what="finite numbers (tau1, tau2, tau3)",
+            positive=True))
+        check_number(self.pitch_max_deg, "pitch_max_deg", "Limits", positive=True, below=90,
+                     note="degrees")
+        for name in ("u_max", "vw_max", "qr_max"):
+            check_number(getattr(self, name), name, "Limits", positive=True)
 
 
 def _vehicle_limits(true, kw: dict) -> None:
@@ -102,17 +91,15 @@ class Scenario:
     name: str = "custom"
 
     def __post_init__(self) -> None:
-        x0 = np.asarray(self.x0, dtype=float).ravel()
-        if x0.shape != (10,) or not np.all(np.isfinite(x0)):
-            raise FieldError("x0", self.x0, "must be 10 finite numbers [x, y, z, theta, psi, u, "
-                             "v, w, q, r]", "Scenario")
-        object.__setattr__(self, "x0", tuple(float(v) for v in x0))
+        object.__setattr__(self, "x0", check_sequence(
+            self.x0, "x0", 10, "Scenario",
+            what="finite numbers [x, y, z, theta, psi, u, v, w, q, r]"))
         if self.belief.params.vehicle != self.true_params.vehicle:
             raise FieldError("belief", self.belief.params.vehicle.name, "is a belief about "
                              f"another vehicle than the plant ({self.true_params.vehicle.name})",
                              "Scenario")
-        _positive("Scenario.dt", self.dt)
-        _positive("Scenario.duration", self.duration)
+        check_number(self.dt, "dt", "Scenario", positive=True, note="s")
+        check_number(self.duration, "duration", "Scenario", positive=True, note="s")
         if self.dt > 0.1:
             raise FieldError("dt", self.dt, "too coarse for the sampled-data laws; allowed: "
                              "0 < dt <= 0.1 s", "Scenario")
@@ -182,9 +169,8 @@ class Scenario:
         true = true_params or AUVParams.nominal()
         _vehicle_limits(true, kw)
         th_d, psi_d, _ = trajectory.angles(0.0)
-        pos = trajectory.position(0.0) if initial is None else np.asarray(initial, dtype=float)
-        if pos.shape != (3,):
-            raise FieldError("initial", initial, "must be 3 numbers x, y, z (m)", "Scenario")
+        pos = (trajectory.position(0.0) if initial is None else np.array(check_sequence(
+            initial, "initial", 3, "Scenario", what="finite numbers x, y, z (m)")))
         x0 = (*pos, th_d, psi_d, 0.01, 0.0, 0.0, 0.0, 0.0)
         return cls(trajectory=trajectory, disturbance=dist_mod.resolve(disturbance), x0=x0,
                    true_params=true, belief=make_belief(true, deviation, seed),

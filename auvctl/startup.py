@@ -32,10 +32,9 @@ It is **off for the paper's cases**: whenever the trajectory is one of the paper
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
+from .errors import FieldError, check_number
 from .guidance import rotation_F
 from .scenarios import PAPER_INITIAL, Scenario
 from .simulator import ILC_ETA, ILC_ETA_DDOT, ILC_ETA_DOT, N_ILC
@@ -65,7 +64,8 @@ def applies(scenario: Scenario) -> bool:
     """Whether the start-up blend is used for ``scenario``: always, except when trajectory
     and initial state are a paper case's (:func:`auvctl.paper.paper_case` implies that)."""
     if not isinstance(scenario, Scenario):
-        raise ValueError(f"scenario must be a Scenario, got {type(scenario).__name__}")
+        raise FieldError("scenario", scenario, f"must be a Scenario, got a "
+                         f"{type(scenario).__name__}", "startup.applies")
     return not paper_start(scenario)
 
 
@@ -84,7 +84,7 @@ def initial_path_error(scenario: Scenario) -> np.ndarray:
 
 def smooth_step(t, T: float):
     """b(t), ḃ(t), b̈(t) of the blend: 1 → 0 over [0, T] by the quintic smooth step, C²."""
-    T = _check_time(T)
+    T = _check_time(T, "startup.smooth_step")
     s = np.clip(np.asarray(t, dtype=float) / T, 0.0, 1.0)
     b = 1.0 - s ** 3 * (10.0 - 15.0 * s + 6.0 * s ** 2)
     bd = -30.0 * s ** 2 * (1.0 - s) ** 2 / T
@@ -92,11 +92,9 @@ def smooth_step(t, T: float):
     return b, bd, bdd
 
 
-def _check_time(T) -> float:
-    if isinstance(T, bool) or not isinstance(T, (int, float, np.integer, np.floating)) \
-            or not math.isfinite(T) or T <= 0:
-        raise ValueError(f"startup_time must be a finite number > 0 (s), got {T!r}")
-    return float(T)
+def _check_time(T, owner: str) -> float:
+    """T, the blend's duration: the ``startup_time`` of every caller (and of a RunSpec)."""
+    return check_number(T, "startup_time", owner, positive=True, note="s")
 
 
 def blend_input(scenario: Scenario, startup_time: float = STARTUP_TIME) -> np.ndarray | None:
@@ -114,7 +112,7 @@ def blend_input(scenario: Scenario, startup_time: float = STARTUP_TIME) -> np.nd
         Columns laid out as :data:`auvctl.simulator.ILC_ETA`, ``ILC_ETA_DOT``,
         ``ILC_ETA_DDOT``; add a learned input to it (they are both path-frame shifts).
     """
-    T = _check_time(startup_time)
+    T = _check_time(startup_time, "startup.blend_input")
     if not applies(scenario):
         return None
     e0 = initial_path_error(scenario)
@@ -132,5 +130,5 @@ def blend_info(scenario: Scenario, startup_time: float | None) -> float | None:
     (not asked for, or a paper case's start)."""
     if startup_time is None:
         return None
-    T = _check_time(startup_time)
+    T = _check_time(startup_time, "startup.blend_info")
     return T if applies(scenario) else None

@@ -41,7 +41,7 @@ from typing import Callable
 import casadi as ca
 import numpy as np
 
-from .errors import FieldError
+from .errors import FieldError, check_choice
 
 STATE_NAMES = ("x", "y", "z", "theta", "psi", "u", "v", "w", "q", "r")
 NX = len(STATE_NAMES)
@@ -705,8 +705,7 @@ def regressor_table(vehicle: Vehicle) -> dict:
 def describe(vehicle: Vehicle, fmt: str = "text") -> str:
     """The derived regressors of ``vehicle`` as text, LaTeX (an ``align`` block to paste into
     a paper) or JSON (:func:`regressor_table`)."""
-    if fmt not in FORMATS:
-        raise ValueError(f"format {fmt!r}; allowed: {', '.join(FORMATS)}")
+    check_choice(fmt, "format", FORMATS, "vehicle.describe")
     sym = vehicle.symbolic_regressors()
     if fmt == "json":
         return json.dumps(regressor_table(vehicle), indent=2, ensure_ascii=False)

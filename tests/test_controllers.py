@@ -7,6 +7,7 @@ import pytest
 from auvctl import DIARC, ISMC, DIARCGains, ISMCGains, Scenario, simulate
 from auvctl.controllers.base import LawContext, robust_bound
 from auvctl.controllers.diarc import BLOCKS
+from auvctl.errors import FieldError
 from auvctl.params import AUVParams, lumped, make_belief
 
 RNG = np.random.default_rng(3)
@@ -89,17 +90,33 @@ def test_ismc_gain_rule_and_boundary_layer():
         assert tau[i] == pytest.approx(expect, rel=1e-9)
 
 
-def test_gain_validation_names_the_field():
-    with pytest.raises(ValueError, match="DIARCGains.k "):
-        DIARCGains(k=(2.0, -1.0, 3.0))
-    with pytest.raises(ValueError, match="DIARCGains.tau_f"):
-        DIARCGains(tau_f=float("nan"))
-    with pytest.raises(ValueError, match="ISMCGains.lam"):
-        ISMCGains(lam=0.0)
-    with pytest.raises(ValueError, match="needs 3 values"):
-        DIARCGains(eps=(1.0, 2.0))
-    with pytest.raises(ValueError, match="DIARCGains.nu_norm "):
-        DIARCGains(nu_norm=(10.0, 0.0, 10.0))
+@pytest.mark.parametrize("make,owner,field,value,why", [
+    (lambda: DIARCGains(k=(2.0, -1.0, 3.0)), "DIARCGains", "k", (2.0, -1.0, 3.0), "each > 0"),
+    (lambda: DIARCGains(tau_f=float("nan")), "DIARCGains", "tau_f", None, "> 0"),
+    (lambda: ISMCGains(lam=0.0), "ISMCGains", "lam", 0.0, "> 0"),
+    (lambda: DIARCGains(eps=(1.0, 2.0)), "DIARCGains", "eps", (1.0, 2.0),
+     "must be 3 finite numbers (surge, pitch, yaw)"),
+    (lambda: DIARCGains(nu_norm=(10.0, 0.0, 10.0)), "DIARCGains", "nu_norm", (10.0, 0.0, 10.0),
+     "each > 0"),
+    (lambda: DIARCGains(D_max=(1.0, -1.0, 0.0)), "DIARCGains", "D_max", (1.0, -1.0, 0.0),
+     "each >= 0"),
+    (lambda: ISMCGains(k=5.0), "ISMCGains", "k", 5.0, "3 finite numbers"),
+    (lambda: DIARCGains(adapt=1), "DIARCGains", "adapt", 1, "True or False"),
+])
+def test_gain_validation_names_the_field(make, owner, field, value, why):
+    with pytest.raises(FieldError) as err:
+        make()
+    e = err.value
+    assert (e.owner, e.field) == (owner, field)
+    assert value is None or e.value == value
+    assert why in e.why and f"{owner}.{field}: " in str(e)
+
+
+def test_gains_accept_zero_where_allowed_and_arrays():
+    g = DIARCGains(dc_max=(0.0, 0.0, 0.0), alpha=(0, 0, 0), k=np.array([2.0, 90.0, 12.5]))
+    assert g.k == (2.0, 90.0, 12.5) and all(type(v) is float for v in g.k)
+    assert g.alpha == (0.0, 0.0, 0.0)
+    assert ISMCGains(D_max=(0, 0, 0)).D_max == (0.0, 0.0, 0.0)
 
 
 def test_deprecated_nu_alias_warns_and_maps_to_nu_norm():

@@ -106,8 +106,9 @@ def test_constant_ilc_shift_moves_the_vehicle():
 
 
 def test_unknown_controller_is_rejected():
-    with pytest.raises(ValueError, match="controller must be one of"):
+    with pytest.raises(FieldError, match="allowed: diarc, ismc") as exc:
         simulate(short(duration=1.0), "pid")
+    assert (exc.value.field, exc.value.value) == ("controller", "pid")
 
 
 def test_public_api_controller_object():

@@ -1,5 +1,6 @@
 """Dynamics laws sharing one interface (:class:`~auvctl.controllers.base.DynamicsLaw`)."""
 
+from ..errors import FieldError
 from .base import DynamicsLaw, LawContext
 from .diarc import DIARC, DIARCGains
 from .ismc import ISMC, ISMCGains
@@ -13,8 +14,8 @@ def make(spec) -> DynamicsLaw:
         return spec
     if isinstance(spec, str) and spec.lower() in REGISTRY:
         return REGISTRY[spec.lower()]()
-    raise ValueError(f"controller must be one of {sorted(REGISTRY)} or a DynamicsLaw "
-                     f"instance, got {spec!r}")
+    raise FieldError("controller", spec, f"allowed: {', '.join(sorted(REGISTRY))} (any case) or "
+                     "a DynamicsLaw instance", "controllers.make")
 
 
 __all__ = ["DynamicsLaw", "LawContext", "DIARC", "DIARCGains", "ISMC", "ISMCGains", "make",

@@ -8,7 +8,6 @@ sample (a sampled-data controller). A fresh trial is a fresh state.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -58,18 +57,6 @@ class LawContext:
 def robust_bound(phi, lo, hi, D_max, dc_max):
     """h_i of Eq. 27: |φ_i|ᵀ|θ_imax − θ_imin| + |D_imax| + d_cimax."""
     return ca.dot(ca.fabs(phi), ca.fabs(hi - lo)) + abs(D_max) + dc_max
-
-
-def check_positive(owner: str, name: str, value, allow_zero: bool = False) -> tuple:
-    """Validate a scalar or a per-channel triple of finite positive numbers; return a tuple."""
-    vals = value if isinstance(value, (tuple, list)) else (value,)
-    for v in vals:
-        ok = (isinstance(v, (int, float, np.floating, np.integer)) and not isinstance(v, bool)
-              and math.isfinite(v) and (v >= 0 if allow_zero else v > 0))
-        if not ok:
-            bound = ">= 0" if allow_zero else "> 0"
-            raise ValueError(f"{owner}.{name} must be finite and {bound}, got {value!r}")
-    return tuple(float(v) for v in vals)
 
 
 class DynamicsLaw:

@@ -23,7 +23,8 @@ from dataclasses import asdict, dataclass
 import casadi as ca
 import numpy as np
 
-from .base import DynamicsLaw, LawContext, check_positive, robust_bound
+from ..errors import check_number, check_sequence
+from .base import DynamicsLaw, LawContext, robust_bound
 
 
 @dataclass(frozen=True)
@@ -38,13 +39,12 @@ class ISMCGains:
 
     def __post_init__(self) -> None:
         for name in ("k", "eps", "D_max", "dc_max"):
-            vals = check_positive("ISMCGains", name, getattr(self, name),
-                                  allow_zero=name in ("D_max", "dc_max"))
-            if len(vals) != 3:
-                raise ValueError(f"ISMCGains.{name} needs 3 values (surge, pitch, yaw), "
-                                 f"got {getattr(self, name)!r}")
-            object.__setattr__(self, name, vals)
-        check_positive("ISMCGains", "lam", self.lam)
+            zero_ok = name in ("D_max", "dc_max")
+            object.__setattr__(self, name, check_sequence(
+                getattr(self, name), name, 3, "ISMCGains",
+                what="finite numbers (surge, pitch, yaw)", positive=not zero_ok,
+                nonnegative=zero_ok))
+        check_number(self.lam, "lam", "ISMCGains", positive=True, note="1/s")
 
     @classmethod
     def from_diarc(cls, g, lam: float = 0.1) -> ISMCGains:
