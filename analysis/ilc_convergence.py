@@ -22,7 +22,7 @@ import numpy as np
 
 from auvctl import frequency as fq
 from auvctl import plots as pf
-from auvctl.results import to_json
+from auvctl.files import to_json
 
 
 def main(argv=None) -> int:

@@ -5,7 +5,8 @@ from __future__ import annotations
 
 import textwrap
 
-from .paper import CASES, paper_table_key, paper_tables, paper_values
+from .columns import PAPER_BASE, Column
+from .paper import CASES, paper_table_key, paper_tables
 from .plots import case_title
 
 ROWS = (("Total MAE", "total_mae", None), ("Total MSE", "total_mse", None),
@@ -38,11 +39,9 @@ def _value(m: dict, key: str, axis):
 
 
 def run_label(run: dict) -> str:
-    """``ISMC``, ``DIARC``; ``LARC-k`` for trial k of learning (k learning trials done)."""
-    name = run["controller"].upper()
-    if name == "LARC" or run["iteration"]:
-        return f"{name}-{run['iteration']}"
-    return name
+    """``ISMC``, ``DIARC``; ``LARC-k`` for trial k of learning (k learning trials done):
+    :attr:`auvctl.columns.Column.label` of the run record."""
+    return Column.of(run).label
 
 
 def learning_table(runs: list) -> str:
@@ -63,11 +62,11 @@ def learning_table(runs: list) -> str:
 def _main_runs(runs: list) -> list:
     """Runs shown in the paper-style table: every plain law, and of learning only LARC-1 and
     LARC-2 (the paper's columns); the learning table lists every trial."""
-    return [r for r in runs if r["controller"] != "larc" or r["iteration"] in (1, 2)]
+    return [r for r in runs if not Column.of(r).learns or r["iteration"] in (1, 2)]
 
 
 def format_report(summary: dict, scenario) -> str:
-    """The human-readable report of :func:`auvctl.results.summary`: metrics table (with the
+    """The human-readable report of :func:`auvctl.files.summary`: metrics table (with the
     paper's values for a paper case), bound violations, input saturation."""
     all_runs, case = summary["runs"], summary["case"]
     runs = _main_runs(all_runs)
@@ -120,25 +119,6 @@ def format_report(summary: dict, scenario) -> str:
     return "\n".join(out)
 
 
-def _column(result) -> str:
-    """The paper's column name of a result: ISMC, DIARC, LARC-k (k learning trials)."""
-    name = result.controller.upper()
-    return f"{name}-{result.iteration}" if name == "LARC" else name
-
-
-def paper_columns(results) -> dict:
-    """{column: (our Metrics, the paper's values or None)} for one case; LARC-0 (the base law
-    alone) is left out, and a paper table with a single "LARC" column gets it as LARC-1."""
-    key = paper_table_key(results[0].scenario)
-    out = {}
-    for r in results:
-        col = _column(r)
-        if col == "LARC-0":
-            continue
-        out[col] = (r.metrics, paper_values(key, r.controller, r.iteration))
-    return out
-
-
 # --------------------------------------------------------------------------- Tables 1–4
 
 TABLE_COLUMNS = {"table4": ("LARC-2", "LARC-1", "DIARC", "ISMC")}
@@ -167,10 +147,12 @@ def _alias(col: str, table_key: str) -> str:
 def _our_column(results, col: str):
     """The result of the paper's column ``col``: LARC = LARC-1; LARC-k the k-th learning
     trial; a plain law its run."""
-    name, _, k = col.partition("-")
-    it = int(k) if k else (1 if name == "LARC" else 0)
+    want = Column.parse(col.lower())
+    if col == "LARC":
+        want = Column("larc", 1, PAPER_BASE)
     for r in results:
-        if r.controller.upper() == name and int(r.iteration) == it:
+        got = Column.of(r)
+        if got.key == want.key and (not got.learns or got.base == PAPER_BASE):
             return r
     return None
 

@@ -17,7 +17,7 @@ from pathlib import Path
 import casadi as ca
 
 import auvctl
-from auvctl import results as files
+from auvctl import files
 from auvctl.spec import RunSpec
 
 

@@ -36,7 +36,7 @@ import matplotlib
 matplotlib.use("Agg")
 
 import auvctl  # noqa: E402
-from auvctl import results as files  # noqa: E402
+from auvctl import files  # noqa: E402
 from auvctl.spec import RunSpec  # noqa: E402
 from auvctl.vehicle import describe  # noqa: E402
 

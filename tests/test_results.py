@@ -9,7 +9,7 @@ matplotlib.use("Agg")
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
-from auvctl import results as files  # noqa: E402
+from auvctl import files  # noqa: E402
 from auvctl.reproduce import decimate, iter_cases  # noqa: E402
 
 

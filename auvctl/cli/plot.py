@@ -7,7 +7,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from .. import results as files
+from .. import files
 from ..errors import FieldError
 from .common import use_agg
 
