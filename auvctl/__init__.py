@@ -4,15 +4,28 @@ After ``import auvctl`` the modules ``auvctl.reference``, ``auvctl.disturbance``
 ``auvctl.plots`` are there (pyplot is imported only when a figure is drawn).
 """
 
-import warnings as _warnings
-
-from . import disturbance, plots, reference
+from . import _deprecations, disturbance, learning, plots, reference
 from ._version import __version__
+from .caches import clear_caches
+from .columns import Column
 from .compiled import CompileError
 from .controllers import DIARC, ISMC, DIARCGains, ISMCGains
 from .errors import FieldError
+from .frequency import Certificate, certify
 from .guidance import KinematicsGains
-from .ilc_methods import learn
+from .learning import (
+    GradientILC,
+    ILCResult,
+    LearningError,
+    LearningLaw,
+    ModelILC,
+    RobustILC,
+    SensorNoise,
+    SerialILC,
+    Trial,
+    learn,
+)
+from .montecarlo import MonteCarloResult, run_montecarlo
 from .params import AUVParams, make_belief
 from .reference import Trajectory
 from .scenarios import Limits, Scenario
@@ -22,17 +35,20 @@ from .vehicle import ModelError, Parameter, Vehicle, load_vehicle
 
 __all__ = ["AUVParams", "make_belief", "Trajectory", "Scenario", "Limits", "KinematicsGains",
            "simulate", "SimResult", "SimulationError", "DIARC", "DIARCGains", "ISMC",
-           "ISMCGains", "CompileError", "FieldError", "RunSpec", "learn", "Vehicle",
-           "Parameter", "ModelError", "load_vehicle", "reference", "disturbance", "plots",
-           "__version__"]
+           "ISMCGains", "CompileError", "FieldError", "RunSpec", "learn", "LearningLaw",
+           "Trial", "SerialILC", "ModelILC", "RobustILC", "GradientILC", "ILCResult",
+           "LearningError", "SensorNoise", "run_montecarlo", "MonteCarloResult", "certify",
+           "Certificate", "Column", "clear_caches", "Vehicle", "Parameter", "ModelError",
+           "load_vehicle", "reference", "disturbance", "learning", "plots", "__version__"]
 
-_RENAMED = {"io": "results"}     # old module name -> new (deprecated aliases, see CHANGELOG)
+# Renamed modules reached through __getattr__ (no file of their own): old name -> new. The
+# removal versions, and the aliases that are files (auvctl/results.py), are in _deprecations.
+_RENAMED = {old: _deprecations.RENAMED[old][0] for old in ("io",)}
 
 
 def __getattr__(name):
     if name in _RENAMED:
         import importlib
-        _warnings.warn(f"auvctl.{name} is deprecated; use auvctl.{_RENAMED[name]}",
-                       DeprecationWarning, stacklevel=2)
+        _deprecations.warn(name, stacklevel=2)
         return importlib.import_module(f".{_RENAMED[name]}", __name__)
     raise AttributeError(f"module 'auvctl' has no attribute {name!r}")

@@ -43,17 +43,18 @@ from scipy import linalg, signal
 from . import controllers as ctrl_mod
 from . import disturbance as dist_mod
 from . import reference, simulator
-from .compiled import compile_loop, cse_function
+from .caches import Cache
+from .compiled import cse_function
+from .conventions import OMEGA_DIST, TRIMS
+from .conventions import PATH_AXES as AXES
+from .errors import FieldError
 from .guidance import rotation_F
-from .ilc import SerialILC, learn
+from .learning.driver import learn
+from .learning.serial import SerialILC
 from .params import AUVParams, Deviation, make_belief
 from .reference import path_angles
 from .scenarios import Scenario
-from .vehicles import PAPER
 
-OMEGA_DIST = 0.3                     # rad/s: the line of Disturbances 1 and 2 (Eqs. 34-35)
-AXES = ("along", "cross", "vertical")
-TRIMS = ("straight", "turn", "helix")
 TRIM_DURATION = 400.0                # s of undisturbed trim run before linearising
 AVG_EVERY = 50                       # samples between the states of an averaged model
 AVG_SPAN = 2 * math.pi / 0.1         # s: one period of the paper's slowest disturbance line
@@ -75,18 +76,14 @@ def deviation_groups(vehicle) -> dict:
     return {k: v for k, v in groups.items() if v}
 
 
-# The paper's vehicle's groups: ("m11", "m22", "m33"), ("m55", "m66"), HYDRO
-CLASSES = deviation_groups(PAPER)
-
-
 # --------------------------------------------------------------------------------------------
 # design defaults and the Q filter
 # --------------------------------------------------------------------------------------------
 def design_defaults() -> dict:
-    """Gains, cutoff (Hz) and order of the serial ILC: :class:`auvctl.ilc.SerialILC`'s."""
+    """Gains, cutoff (Hz) and order of the serial ILC: :class:`auvctl.learning.SerialILC`'s."""
     cfg = SerialILC()
     return {"gains": cfg.gains, "cutoff_hz": cfg.cutoff_hz, "order": cfg.order,
-            "source": "auvctl.ilc.SerialILC"}
+            "source": "auvctl.learning.SerialILC"}
 
 
 def _design(gains, cutoff_hz, order) -> tuple:
@@ -101,7 +98,7 @@ def _design(gains, cutoff_hz, order) -> tuple:
 
 def q_sos(cutoff_hz: float, order: int, dt: float) -> np.ndarray:
     """The single-pass Butterworth low-pass Q0 (second-order sections) at sample time dt —
-    the learning law's own filter (:meth:`auvctl.ilc.SerialILC.q_sos`)."""
+    the learning law's own filter (:meth:`auvctl.learning.SerialILC.q_sos`)."""
     return SerialILC(cutoff_hz=cutoff_hz, order=order).q_sos(dt)
 
 
@@ -140,15 +137,12 @@ def trim_trajectory(name: str, duration: float = TRIM_DURATION, speed: float = 1
     return reference.Trajectory(func, duration, name=f"trim-{name}")
 
 
-_TRAJ_CACHE: dict = {}
+_TRAJ_CACHE = Cache("trim_trajectories", 32)
 
 
 def _trim_traj(name: str, duration: float) -> reference.Trajectory:
     # one Trajectory object per trim keeps the simulator's compiled-loop cache warm
-    key = (name, duration)
-    if key not in _TRAJ_CACHE:
-        _TRAJ_CACHE[key] = trim_trajectory(name, duration)
-    return _TRAJ_CACHE[key]
+    return _TRAJ_CACHE.get((name, duration), lambda: trim_trajectory(name, duration))
 
 
 def trim_scenario(name: str, base: Scenario, disturbance=None,
@@ -207,58 +201,24 @@ def uncertainty_set(true: AUVParams, n_random: int = 3, seed: int = 0,
 # --------------------------------------------------------------------------------------------
 # linearisation in coordinates relative to the reference
 # --------------------------------------------------------------------------------------------
-def _key(scenario: Scenario, law) -> tuple:
-    return (scenario.trajectory.func, scenario.disturbance.func, len(scenario.disturbance.phase),
-            repr(law.to_dict()), scenario.dt, repr(scenario.kinematics), scenario.limits.tau_max,
-            scenario.vehicle)
-
-
-class _Runner:
-    """The closed-loop step and its compiled ``CHUNK``-step loop (shared disk cache with the
-    simulator), used to reach an operating point and return the whole carried state."""
-
-    def __init__(self, scenario: Scenario, law) -> None:
-        self.step = cse_function(simulator.build_step(scenario, law))
-        self.law = law
-        self._short: dict = {}
-        fn, info = compile_loop(self.step, simulator.CHUNK)
-        self.loop = fn if info["path"] == "compiled" else simulator.build_chunk(
-            self.step, simulator.CHUNK)
-
-    def run(self, scenario: Scenario, t_lin: float, n_avg: int = 0,
+def _states(scenario: Scenario, law, t_lin: float, n_avg: int = 0,
             every: int = AVG_EVERY) -> list:
-        """Carried states z of an unexcited run of ``scenario``: at sample ``t_lin``, then
-        ``n_avg`` more each ``every`` samples after it."""
-        world = simulator.world_vector(scenario)
-        z = np.concatenate([scenario.x0, np.zeros(3), self.law.initial_state(scenario.belief)])
-        dt = scenario.dt
-        n_lin = int(round(t_lin / dt))
-        k, n = 0, simulator.CHUNK
-        zeros = np.zeros((simulator.N_ILC, n))
-        while k + n <= n_lin:
-            t = (k + np.arange(n)) * dt
-            z = np.asarray(self.loop(z, t.reshape(1, -1), zeros, world)[0]).ravel()
-            k += n
-        z = self._steps(z, k, n_lin - k, world, dt)
-        out = [(n_lin * dt, z)]
-        k = n_lin
-        for _ in range(n_avg):
-            z = self._steps(z, k, every, world, dt)
-            k += every
-            out.append((k * dt, z))
-        for _, zz in out:
-            if not np.all(np.isfinite(zz)):
-                raise simulator.SimulationError(f"trim run {scenario.name} diverged")
-        return out
-
-    def _steps(self, z, k, m, world, dt):
-        if m <= 0:
-            return z
-        if m not in self._short:                 # a short VM chunk (built once per m)
-            self._short[m] = simulator.build_chunk(self.step, m)
-        t = (k + np.arange(m)) * dt
-        return np.asarray(self._short[m](z, t.reshape(1, -1), np.zeros((simulator.N_ILC, m)),
-                                      world)[0]).ravel()
+    """Carried states z of an unexcited run of ``scenario`` (the simulator's cached
+    :class:`~auvctl.simulator.Loop`): at sample ``t_lin``, then ``n_avg`` more each
+    ``every`` samples after it."""
+    loop = simulator.loop_for(scenario, law)
+    world = simulator.world_vector(scenario)
+    n_lin = int(round(t_lin / scenario.dt))
+    z = loop.advance(simulator.carried_state(scenario, loop.law), 0, n_lin, world)
+    out, k = [(n_lin * scenario.dt, z)], n_lin
+    for _ in range(n_avg):
+        z = loop.advance(z, k, every, world)
+        k += every
+        out.append((k * scenario.dt, z))
+    for _, zz in out:
+        if not np.all(np.isfinite(zz)):
+            raise simulator.SimulationError(f"trim run {scenario.name} diverged")
+    return out
 
 
 class _Linearizer:
@@ -292,15 +252,12 @@ class _Linearizer:
                                [ca.jacobian(zn, zr), ca.jacobian(zn, ilc)])
 
 
-_CACHE: dict = {}
+_LINEARIZERS = Cache("linearizers", 16)
 
 
-def _cached(cls, scenario: Scenario, law):
-    key = (cls.__name__, *_key(scenario, law))
-    if key not in _CACHE:
-        # the trajectory object is kept alive with the entry so its func's id stays unique
-        _CACHE[key] = (cls(scenario, law), scenario.trajectory, scenario.disturbance)
-    return _CACHE[key][0]
+def _linearizer(scenario: Scenario, law) -> _Linearizer:
+    return _LINEARIZERS.get(simulator.loop_key(scenario, law),
+                            lambda: _Linearizer(scenario, law))
 
 
 @dataclass
@@ -398,10 +355,10 @@ def linearize(trim: str = "helix", controller="ismc", scenario: Scenario | None 
     if duration is None:
         duration = t_lin + (n_avg + 1) * AVG_EVERY * base.dt + 1.0
     lin_scen = trim_scenario(trim, base, disturbance=base.disturbance, duration=duration)
-    lz = _cached(_Linearizer, lin_scen, law)
+    lz = _linearizer(lin_scen, law)
     run_scen = lin_scen if operating == "disturbed" else trim_scenario(
         trim, base, disturbance=None, duration=duration)
-    states = _cached(_Runner, run_scen, law).run(run_scen, t_lin, n_avg)
+    states = _states(run_scen, law, t_lin, n_avg)
     world = simulator.world_vector(lin_scen)       # base's disturbance phases
     A = B = 0.0
     for tk, z in states:
@@ -414,20 +371,18 @@ def linearize(trim: str = "helix", controller="ismc", scenario: Scenario | None 
                                                    "n_states": len(states)})
 
 
-_DEFAULT: dict = {}
+_DEFAULT = Cache("default_scenario", 1)
 
 
 def _default_scenario() -> Scenario:
     """The paper's helical dive with Disturbance 1 (one object, so caches stay warm)."""
-    if "s" not in _DEFAULT:
-        _DEFAULT["s"] = Scenario.paper("helical", disturbance=1)
-    return _DEFAULT["s"]
+    return _DEFAULT.get("s", lambda: Scenario.paper("helical", disturbance=1))
 
 
 # --------------------------------------------------------------------------------------------
 # the certificate
 # --------------------------------------------------------------------------------------------
-_RESP_CACHE: dict = {}
+_RESP_CACHE = Cache("responses", 64)
 
 
 def responses(scenario: Scenario | None = None, controllers=("diarc", "ismc"), trims=TRIMS,
@@ -442,35 +397,43 @@ def responses(scenario: Scenario | None = None, controllers=("diarc", "ismc"), t
     for controller in controllers:
         name = ctrl_mod.make(controller).name
         for trim in trims:
-            key = (repr(base.to_dict()), base.trajectory.func, base.disturbance.func, name,
-                   repr(ctrl_mod.make(controller).to_dict()), trim, n_random, seed,
+            law = ctrl_mod.make(controller)
+            key = (*simulator.loop_key(base, law), repr(base.to_dict()), trim, n_random, seed,
                    omega.tobytes(), operating)
-            if key not in _RESP_CACHE:
-                t0 = time.perf_counter()
-                Cs, labels, lins = [], [], []
-                for d in [Draw("scenario", base.belief), *draws]:
-                    lin = linearize(trim, controller, base.replace(belief=d.belief), draw=d.label,
-                                    operating=operating)
-                    Cs.append(lin.response(omega))
-                    labels.append(d.label)
-                    lins.append(lin)
-                _RESP_CACHE[key] = {"omega": omega, "labels": labels, "C": np.array(Cs),
-                                    "lin": lins[0], "seconds": time.perf_counter() - t0,
-                                    "_base": base}
-            out[(name, trim)] = _RESP_CACHE[key]
+            out[(name, trim)] = _RESP_CACHE.get(key, lambda c=controller, tr=trim: _response_set(
+                base, c, tr, draws, omega, operating))
     return out
 
 
-def bounds(C: np.ndarray, q: np.ndarray, gains) -> np.ndarray:
-    """Per-axis |Q|·|1 − L_i C_ii| and the coupled σ̄(Q(I − L C)): shape (..., nω, 4)."""
-    L = np.diag(gains)
-    diag = np.abs(1 - np.asarray(gains) * np.diagonal(C, axis1=-2, axis2=-1))
+def _response_set(base, controller, trim, draws, omega, operating) -> dict:
+    t0 = time.perf_counter()
+    Cs, labels, lins = [], [], []
+    for d in [Draw("scenario", base.belief), *draws]:
+        lin = linearize(trim, controller, base.replace(belief=d.belief), draw=d.label,
+                        operating=operating)
+        Cs.append(lin.response(omega))
+        labels.append(d.label)
+        lins.append(lin)
+    return {"omega": omega, "labels": labels, "C": np.array(Cs), "lin": lins[0],
+            "seconds": time.perf_counter() - t0, "_base": base}
+
+
+def bounds(C: np.ndarray, q: np.ndarray, L) -> np.ndarray:
+    """The convergence bound of every learning design: per axis |Q|·|1 − (L C)_ii| and the
+    coupled σ̄(Q(I − L C)), shape (..., nω, 4).
+
+    ``L`` is the learning filter: three static gains (the serial law's diagonal L) or its
+    frequency response (nω, 3, 3) (a dynamic L such as γ·Ĉ⁻¹).
+    """
+    L = np.asarray(L)
+    L = np.diag(L) if L.ndim == 1 else L
     M = np.eye(3) - L @ C
+    diag = np.abs(np.diagonal(M, axis1=-2, axis2=-1))
     sv = np.linalg.svd(M, compute_uv=False)[..., 0]
     return q[:, None] * np.concatenate([diag, sv[..., None]], axis=-1)
 
 
-@dataclass
+@dataclass(frozen=True)
 class Certificate:
     """Result of :func:`certify`.
 
@@ -506,6 +469,16 @@ class Certificate:
     @property
     def margin(self) -> float:
         return 1.0 - self.sup
+
+    def plot(self, kind: str = "bound", **kw):
+        """Draw the certificate: ``"bound"`` (:func:`auvctl.plots.convergence_bound`) or
+        ``"nyquist"`` (:func:`auvctl.plots.nyquist_disc`)."""
+        from . import plots  # presentation, imported only to draw
+        if kind == "bound":
+            return plots.convergence_bound(self, **kw)
+        if kind == "nyquist":
+            return plots.nyquist_disc(self, **kw)
+        raise FieldError("kind", kind, "allowed: bound, nyquist", "Certificate.plot")
 
     def entry(self, controller: str, trim: str, axis: str) -> dict:
         for e in self.entries:
@@ -684,11 +657,11 @@ def phasor(t, errors, omega0: float = OMEGA_DIST, t0: float = PHASOR_T0) -> np.n
 def run_trials(scenario, controller, iterations: int, gains, cutoff_hz, order,
                window=None) -> tuple[list, str]:
     """Trials 1..iterations of serial learning (trial 1 without feedforward), by
-    :func:`auvctl.ilc.learn`."""
+    :func:`auvctl.learning.learn`."""
     kw = {} if window is None else {"window": tuple(window)}
     cfg = SerialILC(gains=tuple(gains), cutoff_hz=cutoff_hz, order=order, **kw)
     out = learn(scenario, iterations - 1, base=controller, ilc=cfg)
-    return list(out.trials), "auvctl.ilc.learn"
+    return list(out.trials), "auvctl.learning.learn"
 
 
 def measured_contraction(scenario=None, controller="ismc", iterations: int = 4, gains=None,
@@ -742,7 +715,7 @@ def agreement(pred: float, meas: float, rel: float = 0.10, abs_small: float = 0.
     return abs(meas - pred) <= tol
 
 
-__all__ = ["OMEGA_DIST", "AXES", "TRIMS", "CLASSES", "deviation_groups", "design_defaults",
+__all__ = ["OMEGA_DIST", "AXES", "TRIMS", "deviation_groups", "design_defaults",
            "q_sos", "q_gain",
            "default_grid", "trim_trajectory", "trim_scenario", "Draw", "uncertainty_set",
            "Linearization", "linearize", "responses", "bounds", "Certificate", "certify",

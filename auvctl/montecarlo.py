@@ -13,12 +13,14 @@ this order:
 The draws depend only on (S, i), so a study gives the same numbers on 1, 2 or 64 workers and
 on Dask. Every controller runs on the same sample.
 
-Controllers: dynamics laws (``"ismc"``, ``"diarc"`` or configured laws) and ``"larc"``, serial
-learning (:func:`auvctl.ilc.learn`) on a base law (DIARC by default) over ``iterations``
-learning trials of the *same* sample: belief, start and disturbance phases stay fixed across
-its trials. Its trials 1 … k are the columns ``"larc-1"`` … ``"larc-k"`` (the paper's
-LARC-1, LARC-2); its trial 0 is the base law alone and, when that law is also a column (the
-same configured DIARC), is that column's run (bit-identical, one simulation saved).
+Controllers: dynamics laws (``"ismc"``, ``"diarc"`` or configured laws) and the learning
+controller of the run specification (``"larc"``): a learning law (the paper's serial law by
+default, any registered law with ``law=``) run by :func:`auvctl.learning.learn` on a base law
+(DIARC by default) over ``iterations`` learning trials of the *same* sample: belief, start and
+disturbance phases stay fixed across its trials. Its trials 1 … k are the columns
+``"larc-1"`` … ``"larc-k"`` (:class:`auvctl.columns.Column`; the paper's LARC-1, LARC-2); its
+trial 0 is the base law alone and, when that law is also a column (the same configured
+DIARC), is that column's run (bit-identical, one simulation saved).
 
 Start-up: with ``startup_blend=True`` (the default) every run of every controller starts
 through the same start-up blend (:mod:`auvctl.startup`): the initial path error η_1e(0) is
@@ -57,22 +59,25 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from . import _deprecations
 from . import controllers as ctrl_mod
+from .columns import PAPER_BASE, Column
 from .compiled import cache_dir, compile_sources, loop_source
-from .errors import FieldError
-from .ilc import LearningError, SerialILC, learn
+from .errors import FieldError, check_bool, check_int, check_number
+from .learning import LearningError, LearningLaw, make_law
+from .learning.base import USER_MODULE_PREFIX as LAW_MODULE_PREFIX
+from .learning.driver import run_learning
 from .metrics import AXES, T_START
 from .params import make_belief
 from .scenarios import Scenario
 from .simulator import CHUNK, PATHS, Loop, SimulationError, simulate
-from .spec import USER_MODULE_PREFIX
+from .spec import LEARNING, USER_MODULE_PREFIX
 from .startup import STARTUP_TIME, blend_info, blend_input
 
 __all__ = ["MonteCarloResult", "run_montecarlo", "sample_draws", "sample_scenario",
-           "classify", "column_label", "column_run", "LEARNING", "DIVERGED_M", "DIVERGED_AFTER",
+           "classify", "column_label", "column_run", "DIVERGED_M", "DIVERGED_AFTER",
            "ORDERING"]
 
-LEARNING = "larc"           # the learning controller's name; its columns are larc-1 … larc-k
 DIVERGED_M = 5.0            # m: |η_1e| beyond this after DIVERGED_AFTER is a diverged run
 DIVERGED_AFTER = T_START    # s: the metrics' window (t ≥ 100 s)
 
@@ -167,10 +172,10 @@ def _run_sample(base: Scenario, draws: dict, plan: dict, path: str) -> dict:
     scn = sample_scenario(base, draws)
     T = plan["startup_time"]
     blend = blend_input(scn, T) if T is not None else None
-    larc = plan["larc"]
+    lrn = plan["learning"]
     out = {}
     for name, law in plan["laws"]:
-        if larc is not None and larc["reuse"] == name:
+        if lrn is not None and lrn["reuse"] == name:
             continue                      # the learning's trial 0 is this run
         try:
             res = simulate(scn, law, ilc=blend, path=path)
@@ -178,17 +183,17 @@ def _run_sample(base: Scenario, draws: dict, plan: dict, path: str) -> dict:
             out[name] = _failed(_short(exc))
         else:
             out[name] = _record(res)
-    if larc is not None:
+    if lrn is not None:
         message = None
-        try:
-            trials = learn(scn, larc["iterations"], base=larc["base"], ilc=larc["ilc"],
-                           path=path, startup_time=T, name=LEARNING).trials
+        try:                              # scored trials only: no shift after the last one
+            trials = run_learning(scn, lrn["law"], lrn["base"], lrn["iterations"], path=path,
+                                  startup_time=T, name=lrn["name"], feedforward=False).trials
         except LearningError as exc:      # the trials done before the failure are kept
             trials, message = exc.result.trials, _short(exc.__cause__ or exc)
-        if larc["reuse"] is not None:
-            out[larc["reuse"]] = _record(trials[0]) if trials else _failed(message)
-        for k in range(1, larc["iterations"] + 1):
-            out[f"{LEARNING}-{k}"] = _record(trials[k]) if len(trials) > k else _failed(message)
+        if lrn["reuse"] is not None:
+            out[lrn["reuse"]] = _record(trials[0]) if trials else _failed(message)
+        for k, col in enumerate(lrn["columns"], start=1):
+            out[col.key] = _record(trials[k]) if len(trials) > k else _failed(message)
     return {"draws": draws, "results": out, "span": (t_begin, time.time()),
             "startup_blend": blend_info(scn, T)}
 
@@ -196,8 +201,8 @@ def _run_sample(base: Scenario, draws: dict, plan: dict, path: str) -> dict:
 def _plan_laws(plan: dict) -> list:
     """The distinct dynamics laws a plan runs (each builds one loop)."""
     laws = [law for _, law in plan["laws"]]
-    if plan["larc"] is not None:
-        laws.append(plan["larc"]["base"])
+    if plan["learning"] is not None:
+        laws.append(plan["learning"]["base"])
     out = []
     for law in laws:
         if not any(_same_law(law, o) for o in out):
@@ -237,7 +242,7 @@ def _payload(base: Scenario) -> bytes:
     # Modules loaded from FILE.py by the CLI exist only in this process: workers cannot import
     # them, so their functions must travel by value (cloudpickle).
     user_modules = [m for name, m in list(sys.modules.items())
-                    if name.startswith(USER_MODULE_PREFIX)]
+                    if name.startswith((USER_MODULE_PREFIX, LAW_MODULE_PREFIX))]
     first = None
     if not user_modules:
         try:
@@ -305,21 +310,22 @@ def _stats(x: np.ndarray) -> dict:
             "mean": float(np.mean(x)) if np.all(np.isfinite(x)) else math.inf}
 
 
-def column_label(column: str) -> str:
-    """The paper's spelling of a column: ``"ismc"`` → ``"ISMC"``, ``"larc-1"`` → ``"LARC-1"``."""
-    return column.upper()
+def column_label(column: str, base: str = PAPER_BASE) -> str:
+    """The paper's spelling of a column key (:attr:`auvctl.columns.Column.label`):
+    ``"ismc"`` → ``"ISMC"``, ``"larc-1"`` → ``"LARC-1"``."""
+    return Column.parse(column, tuple(LEARNING), base).label
 
 
 def column_run(column: str) -> tuple:
     """(controller, iteration) of a column: ``"larc-2"`` → ("larc", 2), ``"diarc"`` →
     ("diarc", 0)."""
-    head, sep, tail = column.rpartition("-")
-    if sep and head == LEARNING and tail.isdigit():
-        return head, int(tail)
-    return column, 0
+    c = Column.parse(column, tuple(LEARNING))
+    return c.controller, c.iteration
 
 
-ORDERING = "LARC-1 < DIARC < ISMC"
+# The paper's claimed ranking, by Column: LARC after one trial, DIARC, ISMC.
+_RANKED = (Column(next(iter(LEARNING)), 1, PAPER_BASE), Column("diarc"), Column("ismc"))
+ORDERING = " < ".join(c.label for c in _RANKED)
 
 
 @dataclass(frozen=True, eq=False)
@@ -383,6 +389,44 @@ class MonteCarloResult:
     startup_blend: tuple = ()
     info: dict = field(default_factory=dict)
 
+    @property
+    def columns(self) -> tuple:
+        """The columns as :class:`auvctl.columns.Column` (label, key, learning base)."""
+        base = (self.info.get("learning") or {}).get("base")
+        return tuple(Column.parse(c, tuple(LEARNING), base) for c in self.controllers)
+
+    def plot(self, kind: str = "box", **kw):
+        """Draw the study (:func:`auvctl.plots.montecarlo_box`; ``kind`` "box")."""
+        if kind != "box":
+            raise FieldError("kind", kind, "allowed: box", "MonteCarloResult.plot")
+        from . import plots  # presentation, imported only to draw
+        return plots.montecarlo_box(self, **kw)
+
+    def to_xarray(self):
+        """The per-sample results as an ``xarray.Dataset`` with dimensions ``sample``,
+        ``column`` (the keys; ``label`` beside them) and ``axis``: totals, per-axis MAE/MSE,
+        max |η_1e| after 100 s, bounds violated (−1 for an error) and the sample's draws."""
+        import xarray as xr
+        cols = list(self.controllers)
+        stack = lambda d: np.stack([np.asarray(d[c], dtype=float) for c in cols], axis=1)  # noqa: E731
+        samples = [d["sample"] for d in self.draws]
+        ds = xr.Dataset(
+            {"total_mae": (("sample", "column"), stack(self.total_mae)),
+             "total_mse": (("sample", "column"), stack(self.total_mse)),
+             "mae": (("sample", "column", "axis"), stack(self.mae)),
+             "mse": (("sample", "column", "axis"), stack(self.mse)),
+             "max_error": (("sample", "column"), stack(self.max_error)),
+             "bounds_violated": (("sample", "column"),
+                                 np.stack([self.violations[c] for c in cols], axis=1)),
+             "belief_seed": (("sample",), np.array([d["belief_seed"] for d in self.draws],
+                                                   dtype=np.uint64)),
+             "offset": (("sample", "xyz"), np.array([d["offset"] for d in self.draws]))},
+            coords={"sample": samples, "column": cols, "axis": list(AXES),
+                    "xyz": ["x", "y", "z"], "label": ("column", [c.label for c in self.columns])},
+            attrs={"seed": self.seed, "runs": self.runs, "scenario": self.scenario.name,
+                   "seed_rule": "numpy.random.default_rng([seed, sample])"})
+        return ds
+
     def to_dict(self) -> dict:
         """The study's summary (no per-sample arrays); ``n_samples`` is the sample count."""
         return {"controllers": list(self.controllers), "n_samples": self.runs,
@@ -438,9 +482,10 @@ class MonteCarloResult:
                     "mse": dict(zip(AXES, self.mse[c][i].tolist(), strict=True)),
                     "total_mae": float(self.total_mae[c][i]),
                     "total_mse": float(self.total_mse[c][i])}
-                controller, iteration = column_run(c)
+                col = next(k for k in self.columns if k.key == c)
                 flag = self._diverged_flag(c, i)
-                out.append({"controller": controller, "iteration": iteration,
+                out.append({"controller": col.controller, "iteration": col.iteration,
+                            "base": col.base, "label": col.label,
                             "sample": d["sample"],
                             "case": f"{self.scenario.name}-mc{d['sample']}",
                             "metrics": metrics,
@@ -454,7 +499,7 @@ class MonteCarloResult:
 
 
 def _ordering(tm: dict) -> dict:
-    cols = ("larc-1", "diarc", "ismc")
+    cols = tuple(c.key for c in _RANKED)
     if not all(c in tm for c in cols):
         return {}
     a, b, c = (tm[k] for k in cols)
@@ -505,17 +550,12 @@ def _assemble(base, controllers, runs, seed, records, info) -> MonteCarloResult:
 
 # --------------------------------------------------------------------------- driver
 
-def _check_int(name: str, value, minimum: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
-        raise FieldError(name, value, f"must be an integer >= {minimum}")
-    return int(value)
-
-
-def run_montecarlo(base: Scenario, controllers=("ismc", "diarc", LEARNING), runs: int = 100,
+def run_montecarlo(base: Scenario, controllers=("ismc", "diarc", *LEARNING), runs: int = 100,
                    seed: int = 0, workers: int = 1, scheduler=None, progress=None,
                    path: str = "auto", startup_blend: bool = True,
                    startup_time: float = STARTUP_TIME, iterations: int = 2,
-                   ilc: SerialILC | None = None, larc_base="diarc") -> MonteCarloResult:
+                   law: LearningLaw | str | None = None, larc_base="diarc",
+                   ilc: LearningLaw | None = None) -> MonteCarloResult:
     """Run ``controllers`` on ``runs`` random samples of ``base``.
 
     Parameters
@@ -526,7 +566,8 @@ def run_montecarlo(base: Scenario, controllers=("ismc", "diarc", LEARNING), runs
         The run must reach t = 100 s (the metrics window starts there).
     controllers : sequence of str or DynamicsLaw, or a comma-separated str
         Names from :data:`auvctl.controllers.REGISTRY`, configured laws, and ``"larc"``
-        (serial learning on ``larc_base``; columns ``"larc-1"`` … ``"larc-<iterations>"``).
+        (learning with ``law`` on ``larc_base``; columns ``"larc-1"`` …
+        ``"larc-<iterations>"``).
         Default ISMC, DIARC and LARC.
     runs : int
         Number of samples N ≥ 1.
@@ -548,11 +589,14 @@ def run_montecarlo(base: Scenario, controllers=("ismc", "diarc", LEARNING), runs
         The blend's duration T, s (default 30).
     iterations : int
         Learning trials of ``"larc"`` (default 2: LARC-1 and LARC-2).
-    ilc : SerialILC, optional
-        The learning law of ``"larc"`` (default :class:`auvctl.ilc.SerialILC`).
+    law : LearningLaw or str, optional
+        The learning law of ``"larc"``: a configured law or a registered name (default the
+        paper's :class:`auvctl.learning.SerialILC`).
     larc_base : str or DynamicsLaw
         The base law of ``"larc"`` (default DIARC, the paper's LARC). When the same law is
         also a column, that column's run is the learning's trial 0.
+    ilc : LearningLaw, optional
+        Deprecated spelling of ``law`` (0.2).
 
     Returns
     -------
@@ -566,51 +610,51 @@ def run_montecarlo(base: Scenario, controllers=("ismc", "diarc", LEARNING), runs
     if not controllers:
         raise FieldError("controller", controllers, "must name at least one controller")
     controllers = tuple(c.lower() if isinstance(c, str) else c for c in controllers)
-    learns = LEARNING in controllers
-    laws = tuple((c.name, c) for c in (ctrl_mod.make(c) for c in controllers if c != LEARNING))
+    learning = [c for c in controllers if isinstance(c, str) and c in LEARNING]
+    laws = tuple((c.name, c) for c in (ctrl_mod.make(c) for c in controllers
+                                       if c not in learning))
     names = [n for n, _ in laws]
-    if len(set(names)) != len(names) or controllers.count(LEARNING) > 1:
+    if len(set(names)) != len(names) or len(learning) > 1:
         raise FieldError("controller", ",".join(str(getattr(c, "name", c))
                                                 for c in controllers),
                          "controllers must not repeat")
-    runs = _check_int("runs", runs, 1)
-    seed = _check_int("seed", seed, 0)
-    workers = _check_int("workers", workers, 1)
+    runs = check_int(runs, "runs", minimum=1)
+    seed = check_int(seed, "seed", minimum=0)
+    workers = check_int(workers, "workers", minimum=1)
     if path not in PATHS:
-        raise ValueError(f"path must be one of {PATHS}, got {path!r}")
-    if not isinstance(startup_blend, bool):
-        raise FieldError("startup_blend", startup_blend, "must be true or false")
+        raise FieldError("sim_path", path, f"allowed: {', '.join(PATHS)}")
     T = None
-    if startup_blend:
-        if isinstance(startup_time, bool) or not isinstance(startup_time, (int, float)) \
-                or not math.isfinite(startup_time) or startup_time <= 0:
-            raise FieldError("startup_time", startup_time, "must be a finite number > 0 (s)")
-        T = float(startup_time)
-    larc = None
-    if learns:
-        iterations = _check_int("iterations", iterations, 1)
-        cfg = SerialILC() if ilc is None else ilc
-        if not isinstance(cfg, SerialILC):
-            raise ValueError(f"ilc must be a SerialILC, got {type(cfg).__name__}")
+    if check_bool(startup_blend, "startup_blend"):
+        T = check_number(startup_time, "startup_time", positive=True)
+    if ilc is not None:
+        _deprecations.warn_name("run_montecarlo(ilc=...)")
+        if law is not None:
+            raise FieldError("ilc", ilc, "give the learning law as law= only")
+        law = ilc
+    lrn = None
+    if learning:
+        iterations = check_int(iterations, "iterations", minimum=1)
+        cfg = make_law("serial" if law is None else law)
         cfg.validate_for(base.dt)
         base_law = ctrl_mod.make(larc_base.lower() if isinstance(larc_base, str) else larc_base)
-        reuse = next((n for n, law in laws if _same_law(law, base_law)), None)
-        larc = {"base": base_law, "iterations": iterations, "ilc": cfg, "reuse": reuse}
+        reuse = next((n for n, law_ in laws if _same_law(law_, base_law)), None)
+        cols = [Column(learning[0], k, base_law.name) for k in range(1, iterations + 1)]
+        lrn = {"name": learning[0], "law": cfg, "base": base_law, "iterations": iterations,
+               "reuse": reuse, "columns": cols}
     if (base.n_steps - 1) * base.dt < T_START:
-        raise ValueError(f"base duration {base.duration} s is too short: the metrics average "
-                         f"from t = {T_START:.0f} s, so the duration must exceed "
-                         f"{T_START:.0f} s")
+        raise FieldError("duration", base.duration, f"too short: the metrics average from "
+                         f"t = {T_START:.0f} s, so the duration must exceed {T_START:.0f} s",
+                         "Scenario")
     if scheduler is not None and isinstance(scheduler, str) and "://" not in scheduler:
-        raise ValueError(f"scheduler must be an address like 'tcp://HOST:PORT', got "
-                         f"{scheduler!r}")
+        raise FieldError("scheduler", scheduler, "must be an address like 'tcp://HOST:PORT'")
     if progress is not None and not callable(progress):
-        raise ValueError("progress must be callable(done, total) or None")
+        raise FieldError("progress", progress, "must be callable(done, total) or None")
 
-    plan = {"laws": laws, "larc": larc, "startup_time": T}
+    plan = {"laws": laws, "learning": lrn, "startup_time": T}
     columns = []
     for c in controllers:
-        if c == LEARNING:
-            columns += [f"{LEARNING}-{k}" for k in range(1, iterations + 1)]
+        if c in learning:
+            columns += [col.key for col in lrn["columns"]]
         else:
             columns.append(ctrl_mod.make(c).name)
     n_phase = len(base.disturbance.phase)
@@ -628,10 +672,10 @@ def run_montecarlo(base: Scenario, controllers=("ismc", "diarc", LEARNING), runs
 
     info: dict = {"seed_rule": "numpy.random.default_rng([seed, sample])", "path": path,
                   "startup_blend": T,
-                  "learning": None if larc is None else {
-                      "base": larc["base"].name, "iterations": larc["iterations"],
-                      "ilc": larc["ilc"].to_dict(),
-                      "trial0_is": larc["reuse"]}}
+                  "learning": None if lrn is None else {
+                      "base": lrn["base"].name, "iterations": lrn["iterations"],
+                      "method": lrn["law"].name or type(lrn["law"]).__name__,
+                      "ilc": lrn["law"].to_dict(), "trial0_is": lrn["reuse"]}}
     if scheduler is not None:
         info.update(backend="dask", scheduler=scheduler if isinstance(scheduler, str)
                     else getattr(scheduler, "scheduler_info", lambda: {})().get("address"))

@@ -10,6 +10,7 @@ import json
 from functools import lru_cache
 from importlib import resources
 
+from .columns import LEARNING, PAPER_BASE, Column
 from .params import AUVParams
 from .scenarios import PAPER_INITIAL
 
@@ -63,19 +64,22 @@ def paper_table_key(scenario) -> str | None:
     return CASES[name][2] if name else None
 
 
-def paper_values(table_key: str | None, controller: str, iteration: int = 0) -> dict | None:
-    """The paper's column for ``controller`` in ``table_key``, or None.
+def paper_values(table_key: str | None, column, iteration: int = 0) -> dict | None:
+    """The paper's column for a run's :class:`~auvctl.columns.Column` in ``table_key``, or
+    None (a controller name and ``iteration`` are read as a Column, learning on DIARC).
 
-    Iteration k of a learning controller maps to "LARC-k" where the table has such columns
-    (Table 4), else to "LARC" for k = 1; iteration 0 of "larc" is the plain base law and has
-    no LARC column.
+    Trial k of learning on DIARC (the paper's LARC) maps to "LARC-k" where the table has such
+    columns (Table 4), else to "LARC" for k = 1; trial 0 is the plain base law and has no LARC
+    column; learning on another base law has no paper column.
     """
     if table_key is None:
         return None
+    col = column if isinstance(column, Column) else Column(
+        column, iteration, PAPER_BASE if str(column).lower() in LEARNING else None)
     table = paper_tables().get(table_key, {})
-    name = str(controller).upper()
-    if name == "LARC":
-        if iteration == 0:
+    if col.learns:
+        if col.iteration == 0 or col.base != PAPER_BASE:
             return None
-        return table.get(f"LARC-{iteration}") or (table.get("LARC") if iteration == 1 else None)
-    return table.get(name)
+        return table.get(f"LARC-{col.iteration}") or (
+            table.get("LARC") if col.iteration == 1 else None)
+    return table.get(col.label)

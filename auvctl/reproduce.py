@@ -21,15 +21,17 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .ilc import ILCResult, SerialILC, learn
+from .errors import FieldError
+from .learning import ILCResult, LearningLaw, learn
 from .paper import CASES
 from .scenarios import Scenario
 from .simulator import decimate, simulate
+from .spec import LEARNING as _LEARNING
 
 __all__ = ["run_cases", "iter_cases", "learn_stored", "decimate", "release_memory",
            "CaseRun", "LEARNING", "PAPER_ITERATIONS", "LOG_EVERY"]
 
-LEARNING = "larc"
+LEARNING = next(iter(_LEARNING))      # the run specification's learning controller ("larc")
 PAPER_ITERATIONS = 2          # Table 4 reports LARC after one and after two learning trials
 LOG_EVERY = 25                # stored rate of auvctl reproduce: every 25th sample (0.25 s)
 
@@ -49,10 +51,10 @@ def release_memory() -> None:
 
 
 def learn_stored(scenario: Scenario, iterations: int = PAPER_ITERATIONS, base="diarc",
-                 ilc: SerialILC | None = None, log_every: int = 1, progress=None,
+                 ilc: LearningLaw | str | None = None, log_every: int = 1, progress=None,
                  name: str = LEARNING, path: str = "auto",
                  keep_feedforward: bool = True) -> ILCResult:
-    """:func:`auvctl.ilc.learn` with its trials stored every ``log_every``-th sample, and the
+    """:func:`auvctl.learning.learn` with its trials stored every ``log_every``-th sample, and the
     heap returned to the system after each trial (:func:`release_memory`).
 
     The update U_{j+1} = Q[U_j + L·E_j] (Eq. 4) uses every sample of each trial. The learned
@@ -65,7 +67,7 @@ def learn_stored(scenario: Scenario, iterations: int = PAPER_ITERATIONS, base="d
         if progress is not None:
             progress(done, total)
 
-    res = learn(scenario, iterations, base=base, ilc=ilc, path=path, progress=released,
+    res = learn(scenario, iterations, base=base, method=ilc, path=path, progress=released,
                 name=name, log_every=log_every)
     ff_every = 1 if keep_feedforward else int(log_every)
     return dataclasses.replace(
@@ -85,12 +87,12 @@ class CaseRun:
 
 def iter_cases(controllers=("ismc", "diarc", LEARNING), cases=tuple(CASES),
                duration: float = 1000.0, progress=None, iterations: int = PAPER_ITERATIONS,
-               ilc: SerialILC | None = None, base="diarc", log_every: int = 1):
+               ilc: LearningLaw | str | None = None, base="diarc", log_every: int = 1):
     """Yield a :class:`CaseRun` per case, one case at a time (so a caller can write and drop
     each case before the next runs). Arguments as :func:`run_cases`."""
     unknown = [c for c in cases if c not in CASES]
     if unknown:
-        raise ValueError(f"cases: {unknown}: unknown; allowed: {', '.join(CASES)}")
+        raise FieldError("cases", ",".join(unknown), f"unknown; allowed: {', '.join(CASES)}")
     for name in cases:
         traj, dist, _ = CASES[name]
         sc = Scenario.paper(traj, disturbance=dist, duration=duration)
@@ -98,7 +100,7 @@ def iter_cases(controllers=("ismc", "diarc", LEARNING), cases=tuple(CASES),
         for law in controllers:
             label = f"{getattr(law, 'name', law)} on {sc.name}"
             cb = None if progress is None else (lambda d, n, lb=label: progress(lb, d, n))
-            if law == LEARNING:
+            if isinstance(law, str) and law in _LEARNING:
                 learning = learn_stored(sc, iterations, base=base, ilc=ilc,
                                         log_every=log_every, progress=cb, name=LEARNING,
                                         keep_feedforward=log_every == 1)
@@ -112,7 +114,7 @@ def iter_cases(controllers=("ismc", "diarc", LEARNING), cases=tuple(CASES),
 
 def run_cases(controllers=("ismc", "diarc", LEARNING), cases=tuple(CASES),
               duration: float = 1000.0, progress=None, iterations: int = PAPER_ITERATIONS,
-              ilc: SerialILC | None = None, base="diarc", log_every: int = 1) -> list:
+              ilc: LearningLaw | str | None = None, base="diarc", log_every: int = 1) -> list:
     """Simulate ``controllers`` on each named case (``"helical-d1"`` …).
 
     Parameters
@@ -128,7 +130,7 @@ def run_cases(controllers=("ismc", "diarc", LEARNING), cases=tuple(CASES),
         Called after each chunk of each run (each trial for "larc"); ``label`` is
         "<controller> on <case>".
     iterations, ilc, base
-        The learning trials, the learning law (default :class:`auvctl.ilc.SerialILC`) and
+        The learning trials, the learning law (default :class:`auvctl.learning.SerialILC`) and
         the base law of "larc".
     log_every : int
         Stored rate of the time series (metrics always from every sample).

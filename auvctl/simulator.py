@@ -19,14 +19,14 @@ from __future__ import annotations
 
 import dataclasses
 import time
-import warnings
 from dataclasses import dataclass, field
 
 import casadi as ca
 import numpy as np
 
+from . import _deprecations, model
 from . import controllers as ctrl_mod
-from . import model
+from .caches import Cache
 from .compiled import BufferedFunction, compile_loop, cse_function
 from .controllers.base import LawContext
 from .guidance import kinematics_law
@@ -103,6 +103,31 @@ class SimResult:
         # results delegate to the presentation layer lazily, only when asked to draw.
         from . import plots
         return plots.plot_result(self, kind, **kw)
+
+    def to_xarray(self):
+        """The stored time series as an ``xarray.Dataset`` (dimension ``time``): state, τ,
+        errors, ν_d and every controller internal, the metrics in the attributes."""
+        import xarray as xr
+
+        from .columns import Column
+        col = Column.of(self)
+        data = {"state": (("time", "state_name"), np.asarray(self.state)),
+                "tau": (("time", "input"), np.asarray(self.tau)),
+                "errors": (("time", "error"), np.asarray(self.errors)),
+                "nu_d": (("time", "nu_d_name"), np.asarray(self.nu_d))}
+        for name, v in (self.internals or {}).items():
+            v = np.asarray(v).reshape(len(self.t), -1)
+            data[f"internal_{name}"] = (("time", f"{name}_index"), v)
+        attrs = {"controller": self.controller, "iteration": int(self.iteration),
+                 "label": col.label, "scenario": self.scenario.name,
+                 "log_every": int(self.info.get("log_every", 1))}
+        if self.metrics is not None:
+            attrs.update(total_mae=self.metrics.total_mae, total_mse=self.metrics.total_mse)
+        return xr.Dataset(data, coords={
+            "time": np.asarray(self.t), "state_name": list(model.STATE_NAMES),
+            "input": ["tau1", "tau2", "tau3"],
+            "error": ["x_e", "y_e", "z_e", "theta_e", "psi_e"],
+            "nu_d_name": ["u_d", "q_d", "r_d"]}, attrs=attrs)
 
     def saturation_fraction(self, limits=None) -> list:
         """Fraction of samples at which each input sits on a limit (default: the scenario's).
@@ -235,12 +260,30 @@ def build_step(scenario: Scenario, law, plant: str = "true") -> ca.Function:
                        ["z", "t", "ilc", "world"], ["z_next", "log"])
 
 
+def carried_state(scenario: Scenario, law) -> np.ndarray:
+    """The carried vector z at t = 0: [x0, τ_prev = 0, the law's fresh state for the belief]
+    (the one place it is assembled; every runner starts from it)."""
+    return np.concatenate([np.asarray(scenario.x0, dtype=float), np.zeros(3),
+                           law.initial_state(scenario.belief)])
+
+
+def loop_key(scenario: Scenario, law, plant: str = "true") -> tuple:
+    """What a closed loop's construction depends on: the structure of the scenario
+    (trajectory and disturbance functions, number of phases, kinematics gains, dt, limits,
+    vehicle), the law's type and configuration, and the plant ("true" or "belief"). The one
+    structural key of every cache of loops, linearisers and filters built from a step."""
+    return (scenario.trajectory.func, scenario.trajectory.name, scenario.disturbance.func,
+            len(scenario.disturbance.phase), type(law).__name__, repr(law.to_dict()),
+            repr(scenario.kinematics), scenario.dt, scenario.limits.tau_max, scenario.vehicle,
+            plant)
+
+
 def build_chunk(step: ca.Function, n: int) -> ca.Function:
     """``n`` steps through mapaccum, with ``world`` shared by every step."""
     acc = step.mapaccum("acc", n, [0], [0])
     z = ca.MX.sym("z", step.size1_in(0))
     t = ca.MX.sym("t", 1, n)
-    ilc = ca.MX.sym("ilc", N_ILC, n)
+    ilc = ca.MX.sym("ilc", step.size1_in(2), n)
     world = ca.MX.sym("world", step.size1_in(3))
     Z, Y = acc(z, t, ilc, ca.repmat(world, 1, n))
     return ca.Function(f"chunk{n}", [z, t, ilc, world], [Z[:, -1], Y],
@@ -248,7 +291,9 @@ def build_chunk(step: ca.Function, n: int) -> ca.Function:
 
 
 class Loop:
-    """A compiled-once closed loop for one (scenario structure, controller) pair.
+    """A compiled-once closed loop for one (scenario structure, controller, plant) triple:
+    the one runner of every closed-loop trial (simulation, belief replay, linearisation
+    runs; the gradient law differentiates its ``step``).
 
     Parameters
     ----------
@@ -257,6 +302,10 @@ class Loop:
         kinematics gains, dt and input limits. Parameters, belief, bounds, disturbance
         phases and the initial state stay numeric inputs, so one Loop serves all of them.
     law : DynamicsLaw
+    plant : {"true", "belief"}
+        The plant of :func:`build_step`: the true one (simulation) or the controller's belief
+        driven by a held force (the replay of a recorded trial); the held input then has
+        ``N_ILC + N_D`` columns.
     path : {"auto", "compiled", "vm"}
         ``"auto"`` (default): the ``CHUNK``-step chunk is generated as C (the step from
         CasADi's CodeGenerator inside a C loop kernel, :func:`auvctl.compiled.compile_loop`),
@@ -284,19 +333,22 @@ class Loop:
 
     PATHS = PATHS
 
-    def __init__(self, scenario: Scenario, law, path: str = "auto", **deprecated) -> None:
+    def __init__(self, scenario: Scenario, law, path: str = "auto", plant: str = "true",
+                 **deprecated) -> None:
         if "compile" in deprecated:       # the old keyword shadowed a builtin
-            warnings.warn("Loop(compile=...) is deprecated; use path=...", DeprecationWarning,
-                          stacklevel=2)
+            _deprecations.warn_name("Loop(compile=...)")
             path = deprecated.pop("compile")
         if deprecated:
             raise TypeError(f"Loop() got unexpected keyword(s) {sorted(deprecated)}")
         if path not in PATHS:
             raise ValueError(f"Loop path must be one of {PATHS}, got {path!r}")
         self.law = law.for_vehicle(scenario.vehicle)    # sized for the vehicle's θ_i
+        self._dt = scenario.dt
         t0 = time.perf_counter()
         # common subexpressions merged: bit-identical results, ≈ 1.4× faster on the VM
-        self.step = cse_function(build_step(scenario, law))
+        self.step = cse_function(build_step(scenario, law, plant=plant))
+        self.plant = plant
+        self.n_in = self.step.size1_in(2)          # held input columns (9, or 14 for belief)
         self._chunks: dict[int, ca.Function] = {}
         self.build_time = time.perf_counter() - t0
         self.path = "casadi-vm"
@@ -317,6 +369,19 @@ class Loop:
             self._chunks[n] = build_chunk(self.step, n)
         return self._chunks[n]
 
+    def advance(self, z: np.ndarray, k: int, m: int, world: np.ndarray) -> np.ndarray:
+        """The carried state after ``m`` unexcited samples from ``z`` at sample ``k``: whole
+        chunks of ``CHUNK`` samples on the compiled path when there is one, the remainder on
+        the VM."""
+        dt = self._dt
+        while m > 0:
+            n = min(m, CHUNK)
+            fn = self._compiled if n == CHUNK and self._compiled is not None else self.chunk(n)
+            t = (k + np.arange(n)) * dt
+            z = np.asarray(fn(z, t.reshape(1, -1), np.zeros((self.n_in, n)), world)[0]).ravel()
+            k, m = k + n, m - n
+        return z
+
     def run(self, scenario: Scenario, ilc: np.ndarray | None = None, progress=None,
             log_every: int = 1, on_chunk=None):
         """Integrate the whole horizon; returns the stored ``(t, log)``.
@@ -324,8 +389,9 @@ class Loop:
         Parameters
         ----------
         scenario : Scenario
-        ilc : (n, 9) array, optional
-            Held per-sample ILC inputs; zeros when omitted (no (n, 9) array is allocated).
+        ilc : (n, n_in) array, optional
+            Held per-sample inputs (9 ILC columns, then the 5 held forces of a belief plant);
+            zeros when omitted (no (n, n_in) array is allocated).
         progress : callable(done, total), optional
             Called after each chunk.
         log_every : int
@@ -356,11 +422,11 @@ class Loop:
         dt = scenario.dt
         if ilc is not None:
             ilc = np.ascontiguousarray(ilc, dtype=float)
-            if ilc.shape != (n, N_ILC):
-                raise ValueError(f"ilc input must have shape ({n}, {N_ILC}), got {ilc.shape}")
+            if ilc.shape != (n, self.n_in):
+                raise ValueError(f"ilc input must have shape ({n}, {self.n_in}), got "
+                                 f"{ilc.shape}")
         world = np.ascontiguousarray(world_vector(scenario), dtype=float)
-        z = np.concatenate([np.asarray(scenario.x0), np.zeros(3),
-                            self.law.initial_state(scenario.belief)])
+        z = carried_state(scenario, self.law)
         n_log = self.step.size1_out(1)
         t_out = np.arange(0, n, every) * dt        # = (arange(n) * dt)[::every], bit for bit
         log = np.empty((len(t_out), n_log))
@@ -373,7 +439,7 @@ class Loop:
         z_end = np.empty_like(z)
         buf = None if full else np.empty((CHUNK, n_log))
         t_buf = np.empty(CHUNK)
-        zero_ilc = np.zeros((CHUNK, N_ILC)) if ilc is None else None
+        zero_ilc = np.zeros((CHUNK, self.n_in)) if ilc is None else None
         last_row = None                            # last sample of the previous chunk
         pad = None
         k = 0
@@ -390,7 +456,8 @@ class Loop:
                     calls[0]((z, t_blk, ilc_blk, world), (z_end, out))
                 else:                      # padded last chunk (see class notes)
                     if pad is None:
-                        pad = (np.empty(CHUNK), np.zeros((CHUNK, N_ILC)), np.empty((CHUNK, n_log)))
+                        pad = (np.empty(CHUNK), np.zeros((CHUNK, self.n_in)),
+                               np.empty((CHUNK, n_log)))
                     t_pad, ilc_pad, log_pad = pad
                     t_pad[:] = (k + np.arange(CHUNK)) * dt
                     ilc_pad[:m] = ilc_blk
@@ -421,19 +488,15 @@ class Loop:
         return t_out, log
 
 
-_LOOPS: dict = {}
+LOOP_CACHE_SIZE = 32       # loops kept per process (a loop holds its step and library)
+_LOOPS = Cache("loops", LOOP_CACHE_SIZE)
 
 
-def _loop_for(scenario: Scenario, law, path: str = "auto") -> Loop:
-    # The functions themselves (not their ids) are in the key: it keeps them alive, so a
-    # later function can never reuse the id of a collected one and get the wrong loop.
-    key = (scenario.trajectory.func, scenario.trajectory.name, scenario.disturbance.func,
-           len(scenario.disturbance.phase), repr(law.to_dict()), type(law).__name__,
-           repr(scenario.kinematics), scenario.dt, scenario.limits.tau_max, scenario.vehicle,
-           path)
-    if key not in _LOOPS:
-        _LOOPS[key] = Loop(scenario, law, path=path)
-    return _LOOPS[key]
+def loop_for(scenario: Scenario, law, path: str = "auto", plant: str = "true") -> Loop:
+    """The cached :class:`Loop` of ``scenario``'s structure, ``law`` and ``plant``
+    (:func:`loop_key`; the compiled-or-VM choice is made once, here)."""
+    return _LOOPS.get((*loop_key(scenario, law, plant), path),
+                      lambda: Loop(scenario, law, path=path, plant=plant))
 
 
 def _raise_nonfinite(t: float, last_log: np.ndarray) -> None:
@@ -576,7 +639,7 @@ def simulate(scenario: Scenario, controller="ismc", ilc: np.ndarray | None = Non
         raise ValueError(f"log_every must be a positive integer or None, got {log_every!r}")
     law = ctrl_mod.make(controller)
     t0 = time.perf_counter()
-    loop = _loop_for(scenario, law, path)
+    loop = loop_for(scenario, law, path)
     t_built = time.perf_counter()
     running = RunningMetrics(t_start)
     tally = RunningTally(scenario.limits)

@@ -33,13 +33,16 @@ import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
+
+from . import _deprecations, reference
 from . import controllers as ctrl_mod
 from . import disturbance as dist_mod
-from . import reference
+from .columns import LEARNING as COLUMN_LEARNING
 from .controllers import DIARC, ISMC, DIARCGains, ISMCGains
 from .errors import FieldError
 from .guidance import KinematicsGains
-from .ilc import SerialILC
+from .learning import describe, law_class, law_names, law_record
 from .params import AUVParams
 from .scenarios import Scenario
 from .simulator import PATHS
@@ -51,11 +54,14 @@ DISTURBANCES = ("none", "1", "2")
 DEVIATIONS = ("paper", "none", "random")
 # Names that are taken but not built yet: refused with what they will be.
 RESERVED_CONTROLLERS: dict = {}
-# Learning controllers: serial ILC (auvctl.ilc) over repeated trials on a base dynamics law.
-LEARNING = {"larc": "serial ILC over trials on the base law (the paper's LARC on DIARC)"}
+# Learning controllers (auvctl.columns.LEARNING): a learning law over trials on a base law.
+LEARNING = COLUMN_LEARNING
 BASES = ("diarc", "ismc")
-# Learning methods of larc (auvctl.ilc_methods.METHODS; "serial" is the paper's law, Eq. 4).
-ILC_METHODS = ("serial", "model", "robust", "gradient")
+# The spec's options of a learning law (each law says which it takes: LearningLaw.spec_options)
+LAW_OPTIONS = ("ilc_gains", "ilc_cutoff", "ilc_window")
+# Values that 0.2 wrote for every law (its defaults): in a config.json of 0.2 they meant "the
+# law's default", so a law that does not take the option reads them as None.
+_LEGACY_DEFAULTS = {"ilc_gains": (0.4, 0.4, 0.3), "ilc_cutoff": 0.15, "ilc_window": (10.0, 40.0)}
 CONTROLLERS = tuple(sorted(ctrl_mod.REGISTRY)) + tuple(sorted(LEARNING))
 # Caps of the horizon. Memory no longer grows with it (metrics and bound checks run over
 # every sample while the run goes, and by default at most MAX_STORED_SAMPLES samples are
@@ -97,13 +103,14 @@ FIELD_DOC = {
                 "compiled, vm; results are the same, only speed differs",
     "iterations": "learning trials of larc after trial 0 (a positive integer)",
     "base": "base dynamics law of larc: diarc (the paper's LARC) or ismc",
-    "ilc_gains": "learning gains L along,cross,vertical, each in (0, 1] (Eq. 4)",
-    "ilc_cutoff": "cut-off of the zero-phase Butterworth Q filter, Hz (below 1/(2 dt))",
-    "ilc_window": "start-up taper t0,t1 in s: nothing is learned before t0",
+    "ilc_gains": "learning gains L along,cross,vertical, each in (0, 1] (Eq. 4; laws with "
+                 "per-axis gains only; default the law's)",
+    "ilc_cutoff": "cut-off of the zero-phase Butterworth Q filter, Hz (below 1/(2 dt); "
+                  "default the law's)",
+    "ilc_window": "start-up taper t0,t1 in s: nothing is learned before t0 (default the law's)",
     "ilc_init": "resume learning from a saved feedforward (ilc_feedforward.npz of a run)",
-    "ilc_method": "learning law of larc: serial (the paper's, Eq. 4), model (model-based with "
-                  "virtual trials on the belief model), robust (learns only what repeats), "
-                  "gradient (adjoint of the belief trial map)",
+    "ilc_method": "learning law of larc: " + "; ".join(f"{n} ({s})" for n, s in describe())
+                  + "; or FILE.py:Class, a LearningLaw of your own",
     "startup_blend": "remove the initial path error smoothly through the path-frame shift "
                      "(never on a paper case's start; on by default in Monte Carlo)",
     "startup_time": "duration of the start-up blend, s",
@@ -230,9 +237,9 @@ class RunSpec:
     sim_path: str = "auto"
     iterations: int = 1
     base: str = "diarc"
-    ilc_gains: tuple = SerialILC.gains
-    ilc_cutoff: float = SerialILC.cutoff_hz
-    ilc_window: tuple = SerialILC.window
+    ilc_gains: tuple | None = None
+    ilc_cutoff: float | None = None
+    ilc_window: tuple | None = None
     ilc_init: str | None = None
     ilc_method: str = "serial"
     startup_blend: bool = False
@@ -308,31 +315,51 @@ class RunSpec:
             raise FieldError("base", self.base, f"allowed: {', '.join(BASES)}", "RunSpec")
         for name, n in (("ilc_gains", 3), ("ilc_window", 2)):
             v = getattr(self, name)
+            if v is None:
+                continue
             if not isinstance(v, (list, tuple)) or len(v) != n:
                 raise FieldError(name, v, f"must be {n} numbers", "RunSpec")
             object.__setattr__(self, name, tuple(v))
-        try:
-            self.learning().validate_for(self.dt)
-        except FieldError:
-            raise
-        except ValueError as exc:       # SerialILC names its own field: map it to ours
-            text = str(exc)
-            name = ("ilc_gains" if "gains" in text else "ilc_window" if "window" in text
-                    else "ilc_cutoff")
-            head, sep, tail = text.partition(" must ")
-            raise FieldError(name, getattr(self, name), f"must {tail}" if sep else text,
-                             "RunSpec") from None
+        if self.ilc_cutoff is not None:
+            object.__setattr__(self, "ilc_cutoff", _finite("ilc_cutoff", self.ilc_cutoff))
         if self.ilc_init is not None and (not isinstance(self.ilc_init, str)
                                           or not self.ilc_init.strip()):
             raise FieldError("ilc_init", self.ilc_init, "must be a file name", "RunSpec")
-        if self.ilc_method not in ILC_METHODS:
-            raise FieldError("ilc_method", self.ilc_method, f"allowed: {', '.join(ILC_METHODS)}",
-                             "RunSpec")
-        if self.ilc_method != "serial":
-            for name in ("ilc_init", "startup_blend"):
-                if getattr(self, name):
-                    raise FieldError(name, getattr(self, name), f"works with ilc_method serial "
-                                     f"only (got {self.ilc_method})", "RunSpec")
+        if not isinstance(self.ilc_method, str) or not self.ilc_method.strip():
+            raise FieldError("ilc_method", self.ilc_method, f"allowed: "
+                             f"{', '.join(law_names())} or FILE.py:Class", "RunSpec")
+        object.__setattr__(self, "ilc_method", self.ilc_method.strip())
+        self.learning_law().validate_for(self.dt)
+
+    def learning_law(self):
+        """The configured learning law of ``larc``: ``ilc_method`` with the spec's options
+        (:data:`LAW_OPTIONS`) that are given; an option the law does not take is refused.
+
+        Raises
+        ------
+        auvctl.errors.FieldError
+            On the spec's field (``ilc_method``, ``ilc_gains``, ``ilc_cutoff``, ``ilc_window``).
+        """
+        cls = law_class(self.ilc_method)
+        takes = dict(cls.spec_options)
+        options = {}
+        for name in LAW_OPTIONS:
+            v = getattr(self, name)
+            if v is None:
+                continue
+            if name not in takes:
+                raise FieldError(name, v, f"not used by ilc_method {self.ilc_method} (it "
+                                 f"takes: {', '.join(takes) or 'none of them'})", "RunSpec")
+            options[takes[name]] = v
+        by_field = {f: s for s, f in takes.items()}
+        try:
+            law = cls(**options)
+            law.validate_for(self.dt)
+        except FieldError as exc:         # the law names its own field: put ours on it
+            name = by_field.get(exc.field, "ilc_method")
+            raise FieldError(name, getattr(self, name) if name in by_field.values()
+                             else self.ilc_method, exc.why, "RunSpec") from None
+        return law
 
     @property
     def log_every(self) -> int | None:
@@ -344,10 +371,10 @@ class RunSpec:
         """
         return None if self.log_dt is None else round(self.log_dt / self.dt)
 
-    def learning(self) -> SerialILC:
-        """The serial learning law of ``larc`` (:class:`auvctl.ilc.SerialILC`)."""
-        return SerialILC(gains=self.ilc_gains, cutoff_hz=self.ilc_cutoff,
-                         window=self.ilc_window)
+    def learning(self):
+        """Deprecated name of :meth:`learning_law` (0.2); removed in 0.5.0."""
+        _deprecations.warn_name("RunSpec.learning()")
+        return self.learning_law()
 
     # -- field checks ------------------------------------------------------------------
 
@@ -470,7 +497,7 @@ class RunSpec:
         for key in ("controller", "initial", "ilc_gains", "ilc_window"):
             if isinstance(kw.get(key), list):
                 kw[key] = tuple(kw[key])
-        return cls(**kw)
+        return cls(**_legacy_options(kw))
 
     def replace(self, **changes) -> RunSpec:
         return dataclasses.replace(self, **changes)
@@ -540,6 +567,10 @@ class RunSpec:
         _check_disturbance_output(scenario, spec.disturbance)
         laws = [self._law(spec.base if name in LEARNING else name, gains)
                 for name in spec.controller]
+        record = law_record(spec.ilc_method)
+        if record is not None:                 # a law from FILE.py:Class, by path and digest
+            files["ilc_method"] = record
+            spec = spec.replace(ilc_method=f"{record['path']}:{record['class']}")
         init = None
         if spec.ilc_init is not None:
             init, files["ilc_init"] = load_feedforward(spec.ilc_init, scenario.n_steps)
@@ -578,6 +609,33 @@ class Run:
     def learns(self, k: int) -> bool:
         """Whether controller ``k`` of the spec is a learning controller (``larc``)."""
         return self.spec.controller[k] in LEARNING
+
+    def learning_arguments(self, k: int | None = None) -> dict:
+        """The keywords of :func:`auvctl.learn` this run gives its learning controller
+        (controller ``k``, or the base law of the spec): the one mapping from a run
+        specification to a learning call."""
+        spec = self.spec
+        base = self.laws[k] if k is not None else spec.base_law()
+        startup = spec.startup_time if spec.startup_blend else None
+        return {"method": spec.learning_law(), "iterations": spec.iterations, "base": base,
+                "init": self.ilc_init, "strict": spec.strict, "path": spec.sim_path,
+                "startup_time": startup, "log_every": spec.log_every}
+
+
+def _legacy_options(kw: dict) -> dict:
+    """A 0.2 config wrote the learning options' defaults for every law; read those as "the
+    law's default" (None) where the law does not take them."""
+    method = kw.get("ilc_method", "serial")
+    if not isinstance(method, str) or method not in law_names():
+        return kw
+    takes = law_class(method).spec_options
+    out = dict(kw)
+    for name, old in _LEGACY_DEFAULTS.items():
+        v = out.get(name)
+        if name not in takes and v is not None and tuple(np.atleast_1d(v)) == \
+                tuple(np.atleast_1d(old)):
+            out[name] = None
+    return out
 
 
 class _as_field:

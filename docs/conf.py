@@ -34,7 +34,10 @@ version = ".".join(release.split(".")[:2])
 API_MODULES: list[tuple[str, str]] = [
     ("auvctl", "top-level names"),
     # core
-    ("auvctl.errors", "the exception for bad input"),
+    ("auvctl.errors", "the exception for bad input and the shared checkers"),
+    ("auvctl.conventions", "names and constants shared by the layers"),
+    ("auvctl.columns", "a run's identity: controller, learning base, iteration"),
+    ("auvctl.caches", "bounded process-wide caches and clear_caches()"),
     ("auvctl.vehicle", "vehicle model descriptions and derived regressors"),
     ("auvctl.vehicles", "built-in vehicle models"),
     ("auvctl.vehicles.paper", "the paper's vehicle (Eqs. 2, 20-21)"),
@@ -55,21 +58,38 @@ API_MODULES: list[tuple[str, str]] = [
     # studies
     ("auvctl.startup", "the start-up blend off the path"),
     ("auvctl.spec", "the one run specification"),
-    ("auvctl.ilc", "serial iterative learning over trials"),
-    ("auvctl.frequency", "ILC design and convergence certificate"),
-    ("auvctl.ilc_methods", "learning beyond the paper: model-based, gradient, robust"),
+    ("auvctl.learning", "learning over trials: one law interface, registry and driver"),
+    ("auvctl.learning.base", "Trial, LearningLaw and the registry of laws"),
+    ("auvctl.learning.driver", "the one trial driver, learn() and ILCResult"),
+    ("auvctl.learning.filters", "Q filter, start-up taper, held input, FFT filters"),
+    ("auvctl.learning.serial", "the paper's serial law (Eq. 4)"),
+    ("auvctl.frequency", "closed-loop linearisation and the convergence certificate"),
+    ("auvctl.learning.surrogate", "the belief model: Ĉ(jω), filter banks, trial replay"),
+    ("auvctl.learning.model", "model-based learning with virtual trials"),
+    ("auvctl.learning.robust", "learning what repeats"),
+    ("auvctl.learning.gradient", "adjoint learning on the belief trial map"),
+    ("auvctl.learning.design", "the model-based filter chosen by the certificate"),
     ("auvctl.montecarlo", "Monte Carlo comparisons"),
     ("auvctl.paper", "the paper's cases and published numbers"),
     ("auvctl.reproduce", "the paper's four cases"),
     # presentation
     ("auvctl.plots", "figures from results"),
+    ("auvctl.plots.style", "colours, labels and titles"),
+    ("auvctl.plots.tracking", "figures of simulation runs"),
+    ("auvctl.plots.paper", "the paper's figures"),
+    ("auvctl.plots.learning", "figures of serial learning"),
+    ("auvctl.plots.certificate", "figures of the ILC design and certificate"),
+    ("auvctl.plots.montecarlo", "figures of a Monte Carlo study"),
     ("auvctl.report", "tables and text"),
-    ("auvctl.results", "result files: atomic writes, configurations, time series"),
+    ("auvctl.files", "files: atomic writes, configurations, time series"),
 ]
 
 #: Modules of the package deliberately left out of the API reference, with the reason.
 API_EXCLUDED: dict[str, str] = {
     "auvctl.cli": "the auvctl command (and its submodules); documented by `auvctl --help`",
+    "auvctl.results": "deprecated alias of auvctl.files (removed in 0.5.0)",
+    "auvctl.ilc": "deprecated alias of auvctl.learning (removed in 0.5.0)",
+    "auvctl.ilc_methods": "deprecated alias of auvctl.learning (removed in 0.5.0)",
 }
 
 _API_MARKER = ".. auvctl-api-modules::"

@@ -16,8 +16,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from auvctl import Scenario, paper
-from auvctl import results as run_io
+from auvctl import Scenario, files, paper
 from auvctl.cli import main
 from auvctl.report import format_report
 from auvctl.spec import RunSpec
@@ -142,7 +141,7 @@ def test_table_out_folder_and_config_rerun(capsys, tmp_path):
         assert npz["state"].shape == (n, 10) and npz["tau"].shape == (n, 3)
         assert npz["errors"].shape == (n, 5) and npz["nu_d"].shape == (n, 3)
         assert npz["internal_theta_hat1"].shape == (n, 5)
-    cfg = run_io.load_config(out_dir / "config.json")
+    cfg = files.load_config(out_dir / "config.json")
     assert cfg["spec"].controller == ("ismc", "diarc")
     assert cfg["spec"].duration == 110.0 and cfg["spec"].dt == 0.05
     assert {"auvctl", "casadi", "numpy", "python"} <= set(cfg["versions"])
@@ -171,7 +170,7 @@ def test_user_trajectory_and_disturbance_files_run(capsys, tmp_path, user_files,
     assert doc["runs"][0]["case"] == "traj.leg"
     assert case["trajectory"] == "traj.leg" and case["disturbance"] == "dist.current"
     assert case["x0"][:3] == [0.0, 0.0, 10.0]            # the first reference point
-    cfg = run_io.load_config(out_dir / "config.json")
+    cfg = files.load_config(out_dir / "config.json")
     assert cfg["spec"].trajectory == f"{traj.resolve()}:leg"
     assert len(cfg["files"]["trajectory"]["sha256"]) == 64
     # a relative FILE path and --initial work too
@@ -289,23 +288,23 @@ def test_load_config_errors(tmp_path):
     p = tmp_path / "c.json"
     p.write_bytes(b"\xff\xfe")
     with pytest.raises(ValueError, match="UTF-8"):
-        run_io.load_config(p)
+        files.load_config(p)
     p.write_text("[1, 2]")
     with pytest.raises(ValueError, match="JSON object"):
-        run_io.load_config(p)
-    p.write_text(json.dumps({"format": run_io.CONFIG_FORMAT, "version": 1}))
+        files.load_config(p)
+    p.write_text(json.dumps({"format": files.CONFIG_FORMAT, "version": 1}))
     with pytest.raises(ValueError, match="missing key"):
-        run_io.load_config(p)
-    p.write_text(json.dumps({"format": run_io.CONFIG_FORMAT, "version": 1,
+        files.load_config(p)
+    p.write_text(json.dumps({"format": files.CONFIG_FORMAT, "version": 1,
                              "spec": {"trajectory": "helical", "colour": "red"}}))
     with pytest.raises(ValueError, match="unknown key"):
-        run_io.load_config(p)
+        files.load_config(p)
     spec = dict(RunSpec().to_dict(), duration="long")
-    p.write_text(json.dumps({"format": run_io.CONFIG_FORMAT, "version": 2, "spec": spec}))
+    p.write_text(json.dumps({"format": files.CONFIG_FORMAT, "version": 2, "spec": spec}))
     with pytest.raises(ValueError, match="duration"):
-        run_io.load_config(p)
+        files.load_config(p)
     with pytest.raises(ValueError, match="does not exist"):
-        run_io.load_config(tmp_path / "absent.json")
+        files.load_config(tmp_path / "absent.json")
 
 
 # --------------------------------------------------------------------------- paper column
@@ -335,7 +334,7 @@ def test_report_has_a_paper_column_for_paper_cases():
     run = {"controller": "diarc", "iteration": 0, "metrics": values, "paper": values,
            "violations": {b: {"count": 0, "first_t": None} for b in BOUNDS},
            "saturation": [0.0, 0.0, 0.0]}
-    summary = {"case": run_io.case_dict(scenario), "runs": [run]}
+    summary = {"case": files.case_dict(scenario), "runs": [run]}
     text = format_report(summary, scenario)
     header = next(ln for ln in text.splitlines() if ln.startswith("Performance index"))
     assert "DIARC (paper)" in header and "Table 3" in text
@@ -349,7 +348,7 @@ def test_config_v1_files_still_run(capsys, tmp_path):
           "duration": 5.0, "dt": 0.05, "deviation": "paper", "seed": None, "initial": None,
           "strict": False}
     path = tmp_path / "config.json"
-    path.write_text(json.dumps({"format": run_io.CONFIG_FORMAT, "version": 1, "spec": v1}))
+    path.write_text(json.dumps({"format": files.CONFIG_FORMAT, "version": 1, "spec": v1}))
     code, out, err = run(capsys, "simulate", "--config", path, "--sim-path", "vm", "--json")
     assert code == 0, err
     assert json.loads(out)["spec"]["duration"] == 5.0
@@ -416,7 +415,7 @@ def test_fuzz_config_files_never_escape(capsys, raw, spec_changes, duration, dt,
         _, err = capsys.readouterr()
         assert code == 2 and "Traceback" not in err
         spec = dict(RunSpec().to_dict(), duration=duration, dt=dt, **spec_changes)
-        cfg = {"format": run_io.CONFIG_FORMAT, "version": 1, "spec": spec}
+        cfg = {"format": files.CONFIG_FORMAT, "version": 1, "spec": spec}
         if drop == "spec" or drop in ("format", "version"):
             cfg.pop(drop)
         elif drop == "dt":

@@ -6,11 +6,9 @@ import json
 
 import pytest
 
-from auvctl import Scenario, simulate
-from auvctl import ilc as ilc_mod
+from auvctl import simulate
 from auvctl.cli import main
-from auvctl.ilc import SerialILC, learn
-from auvctl.simulator import SimulationError
+from auvctl.learning import SerialILC, learn
 from auvctl.spec import RunSpec
 
 SHORT = ["--duration", "150", "--dt", "0.05"]
@@ -36,7 +34,7 @@ def test_json_has_one_run_per_trial_and_learning_helps(capsys, tmp_path):
     names = {p.name for p in out_dir.iterdir()}
     assert {"learning_curve.png", "learned_signals.png", "ilc_feedforward.npz"} <= names
     cfg = json.loads((out_dir / "config.json").read_text())
-    assert cfg["spec"]["iterations"] == 2 and cfg["spec"]["ilc_gains"] == [0.4, 0.4, 0.3]
+    assert cfg["spec"]["iterations"] == 2 and cfg["spec"]["ilc_gains"] is None
 
     # resume from the saved feedforward: equals learning one trial further from scratch
     code, out, err = run(capsys, "simulate", *SHORT, "--controller", "larc", "--iterations",
@@ -49,85 +47,50 @@ def test_json_has_one_run_per_trial_and_learning_helps(capsys, tmp_path):
     assert resumed[1]["metrics"]["total_mae"] == pytest.approx(direct.totals[4], rel=1e-9)
 
 
-@pytest.mark.parametrize("args,flag", [
-    (["--ilc-gains", "0.4,1.5,0.3"], "--ilc-gains"), (["--ilc-gains", "0.4,0.4"], "--ilc-gains"),
-    (["--ilc-gains", "0,0.4,0.3"], "--ilc-gains"), (["--ilc-cutoff", "10"], "--ilc-cutoff"),
-    (["--iterations", "0"], "--iterations"), (["--iterations", "1.5"], "--iterations"),
-    (["--base", "pid"], "--base"), (["--ilc-window", "40,10"], "--ilc-window"),
-    (["--ilc-init", "nope.npz"], "--ilc-init"),
+@pytest.mark.parametrize("args,flag,why", [
+    (["--ilc-method", "newton"], "--ilc-method", "unknown learning law"),
+    (["--ilc-method", "model", "--ilc-init", "x.npz"], "--ilc-init", "no such file"),
+    (["--ilc-method", "model", "--ilc-gains", "0.5,0.5,0.5"], "--ilc-gains",
+     "not used by ilc_method model (it takes: ilc_cutoff, ilc_window)"),
+    (["--ilc-method", "gradient", "--ilc-cutoff", "0.5"], "--ilc-cutoff",
+     "not used by ilc_method gradient (it takes: ilc_window)"),
+    (["--ilc-method", "model", "--ilc-cutoff", "60"], "--ilc-cutoff", "Nyquist"),
 ])
-def test_bad_learning_flags_exit_2(capsys, args, flag):
-    code, out, err = run(capsys, "simulate", *SHORT, "--controller", "larc", *args)
-    assert code == 2 and out == ""
-    assert err.startswith(f"auvctl simulate: error: {flag}: ") and err.count("\n") == 1, err
-
-
-def test_a_failing_trial_keeps_the_trials_done(capsys, tmp_path, monkeypatch):
-    calls = {"n": 0}
-    real = ilc_mod.simulate
-
-    def flaky(*a, **k):                 # the second learning trial blows up
-        calls["n"] += 1
-        if calls["n"] == 3:
-            raise SimulationError("non-finite value at t = 12.00 s (forced)")
-        return real(*a, **k)
-
-    monkeypatch.setattr(ilc_mod, "simulate", flaky)
-    out_dir = tmp_path / "out"
-    code, out, err = run(capsys, "simulate", *SHORT, "--controller", "ismc,larc",
-                         "--iterations", "3", "--out", out_dir, "--json")
-    assert code == 1
-    assert "learning trial 2" in err and "written" in err and "Traceback" not in err
-    runs = json.loads(out)["runs"]
-    assert [(r["controller"], r["iteration"]) for r in runs] == [
-        ("ismc", 0), ("larc", 0), ("larc", 1)]                    # kept and written
-    assert (out_dir / "timeseries_larc_it1.npz").is_file()
-    assert (out_dir / "ilc_feedforward.npz").is_file()
-
-
-def test_learning_on_ismc_is_available():
-    sc = Scenario.paper("helical", 1, duration=150.0, dt=0.05)
-    res = learn(sc, 1, base="ismc")
-    assert res.base == "ismc"
-    assert res.totals[0] == pytest.approx(simulate(sc, "ismc").metrics.total_mae, abs=1e-12)
-    assert res.totals[1] < res.totals[0]
-
-
-def test_ilc_check_exit_codes(capsys):
-    code, out, err = run(capsys, "ilc-check", "--base", "ismc", "--json")
-    assert code == 0, err
-    cert = json.loads(out)["certificate"]
-    assert cert["holds"] and cert["sup"] < 1
-    code, out, _ = run(capsys, "ilc-check", "--base", "ismc", "--ilc-cutoff", "3")
-    assert code == 1 and "DOES NOT HOLD" in out        # too wide a Q: the bound passes 1
-    code, _, err = run(capsys, "ilc-check", "--ilc-cutoff", "80")
-    assert code == 2 and err.startswith("auvctl ilc-check: error: --ilc-cutoff: ")
-
-
-def test_ilc_method_model_learns_fast_and_design_is_certified(capsys):
-    code, out, err = run(capsys, "simulate", *SHORT, "--controller", "larc", "--ilc-method",
-                         "model", "--iterations", "1", "--json")
-    assert code == 0, err
-    totals = [r["metrics"]["total_mae"] for r in json.loads(out)["runs"]]
-    assert totals[1] < 0.5 * totals[0]
-    code, out, err = run(capsys, "ilc-design", "--base", "ismc", "--json")
-    assert code == 0, err
-    design = json.loads(out)["design"]
-    assert design["certified"] and design["sup"] <= 1 - design["margin"]
-
-
-@pytest.mark.parametrize("args,flag", [
-    (["--ilc-method", "newton"], "--ilc-method"),
-    (["--ilc-method", "model", "--ilc-init", "x.npz"], "--ilc-init"),
-])
-def test_bad_ilc_method_flags(capsys, args, flag):
+def test_bad_ilc_method_flags(capsys, args, flag, why):
     code, _, err = run(capsys, "simulate", *SHORT, "--controller", "larc", *args)
     assert code == 2 and err.startswith(f"auvctl simulate: error: {flag}: "), err
+    assert why in err and "Traceback" not in err and err.count("\n") == 1
 
 
-def test_spec_methods_match_the_library():
-    from auvctl import ilc_methods, spec
-    assert set(spec.ILC_METHODS) == set(ilc_methods.METHODS)
+def test_an_option_a_law_takes_reaches_it_and_is_recorded(capsys, tmp_path):
+    code, out, err = run(capsys, "simulate", *SHORT, "--controller", "larc", "--ilc-method",
+                         "model", "--ilc-cutoff", "0.1", "--iterations", "1", "--out",
+                         tmp_path, "--json")
+    assert code == 0, err
+    cfg = json.loads((tmp_path / "config.json").read_text())
+    assert cfg["spec"]["ilc_cutoff"] == 0.1 and cfg["spec"]["ilc_gains"] is None
+    spec = RunSpec.from_dict(cfg["spec"])
+    assert spec.learning_law().cutoff_hz == 0.1
+
+
+def test_help_lists_the_registered_laws(capsys):
+    from auvctl.learning import law_names
+    assert main(["simulate", "--help"]) == 0
+    text = " ".join(capsys.readouterr().out.split())
+    assert "--ilc-method {" + ",".join(law_names()) + ",FILE.py:Class}" in text
+    for name in law_names():
+        assert RunSpec(ilc_method=name).learning_law().name == name
+
+
+def test_a_config_of_0_2_with_every_default_still_loads():
+    """0.2 wrote ilc_gains/ilc_cutoff/ilc_window for every law; they meant the law's default."""
+    old = {"controller": ["larc"], "ilc_method": "gradient", "ilc_gains": [0.4, 0.4, 0.3],
+           "ilc_cutoff": 0.15, "ilc_window": [10.0, 40.0]}
+    spec = RunSpec.from_dict(old)
+    assert spec.ilc_gains is None and spec.ilc_cutoff is None
+    assert spec.ilc_window == (10.0, 40.0)                # the gradient law takes a window
+    with pytest.raises(ValueError, match="not used by ilc_method gradient"):
+        RunSpec.from_dict({**old, "ilc_gains": [0.5, 0.5, 0.5]})   # a given value: refused
 
 
 def test_top_level_learn_takes_a_spec_or_a_scenario():
@@ -136,7 +99,7 @@ def test_top_level_learn_takes_a_spec_or_a_scenario():
                           ilc_gains=(0.5, 0.5, 0.5))
     from_spec = auvctl.learn(spec)
     sc = spec.build().scenario
-    direct = learn(sc, 1, ilc=SerialILC(gains=(0.5, 0.5, 0.5)))
+    direct = learn(sc, 1, method=SerialILC(gains=(0.5, 0.5, 0.5)))
     assert from_spec.totals == pytest.approx(direct.totals, abs=1e-12)
     assert from_spec.totals[0] == pytest.approx(simulate(sc, "diarc").metrics.total_mae,
                                                 abs=1e-12)

@@ -1,4 +1,4 @@
-"""Serial learning (auvctl.ilc): the update law, its filter and window, and learn()."""
+"""Serial learning (auvctl.learning): the update law, its filter and window, and learn()."""
 
 from __future__ import annotations
 
@@ -12,8 +12,8 @@ import pytest  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
 from auvctl import Scenario, simulate  # noqa: E402
-from auvctl import ilc as ilc_mod  # noqa: E402
-from auvctl.ilc import (  # noqa: E402
+from auvctl.errors import FieldError  # noqa: E402
+from auvctl.learning import (  # noqa: E402
     ILCResult,
     LearningError,
     SensorNoise,
@@ -25,6 +25,7 @@ from auvctl.ilc import (  # noqa: E402
     serial_update,
     taper,
 )
+from auvctl.learning import driver as ilc_mod  # noqa: E402
 from auvctl.simulator import SimulationError  # noqa: E402
 
 DT = 0.01
@@ -47,18 +48,19 @@ def _t(n=20000, dt=DT):
 # ------------------------------------------------------------------ configuration
 
 @pytest.mark.parametrize("kw, field", [
-    ({"gains": (0.4, 1.5, 0.3)}, r"SerialILC\.gains\[1\] must be in \(0, 1\], got 1\.5"),
-    ({"gains": (0.0, 0.4, 0.3)}, r"SerialILC\.gains\[0\]"),
+    ({"gains": (0.4, 1.5, 0.3)}, r"SerialILC\.gains: \(0\.4, 1\.5, 0\.3\): each must be in "
+                                 r"\(0, 1\]"),
+    ({"gains": (0.0, 0.4, 0.3)}, r"SerialILC\.gains"),
     ({"gains": (0.4, 0.4)}, r"SerialILC\.gains"),
     ({"cutoff_hz": -1.0}, r"SerialILC\.cutoff_hz"),
     ({"cutoff_hz": float("nan")}, r"SerialILC\.cutoff_hz"),
     ({"order": 0}, r"SerialILC\.order"),
     ({"order": 2.5}, r"SerialILC\.order"),
-    ({"window": (40.0, 10.0)}, r"SerialILC\.window\[1\]"),
-    ({"window": (-1.0, 10.0)}, r"SerialILC\.window\[0\]"),
+    ({"window": (40.0, 10.0)}, r"SerialILC\.window"),
+    ({"window": (-1.0, 10.0)}, r"SerialILC\.window"),
 ])
 def test_validation_names_the_field(kw, field):
-    with pytest.raises(ValueError, match=field):
+    with pytest.raises(FieldError, match=field):
         SerialILC(**kw)
 
 
@@ -81,7 +83,7 @@ def test_noise_validation():
 def test_dict_round_trip():
     cfg = SerialILC(gains=(0.5, 0.3, 0.2), cutoff_hz=0.3, order=3, window=(5.0, 25.0))
     assert SerialILC.from_dict(cfg.to_dict()) == cfg
-    with pytest.raises(ValueError, match="unknown"):
+    with pytest.raises(ValueError, match="not an option"):
         SerialILC.from_dict({"gain": 1})
 
 

@@ -36,3 +36,58 @@ def test_an_upward_import_breaks_it(tmp_path):
     p = _lint(tmp_path, tmp_path)
     assert p.returncode != 0
     assert "auvctl.params is not allowed to import auvctl.plots" in p.stdout
+
+
+def _cycles(graph, modules) -> list:
+    """Strongly connected components of more than one module (Tarjan), the edges of a module
+    to its own parent packages left out."""
+    def deps(m):
+        return {d for d in graph.find_modules_directly_imported_by(m)
+                if d in modules and not m.startswith(d + ".")}
+    index, low, stack, on, out, counter = {}, {}, [], set(), [], [0]
+
+    def visit(v):
+        index[v] = low[v] = counter[0]
+        counter[0] += 1
+        stack.append(v)
+        on.add(v)
+        for w in deps(v):
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            comp = []
+            while True:
+                w = stack.pop()
+                on.discard(w)
+                comp.append(w)
+                if w == v:
+                    break
+            if len(comp) > 1:
+                out.append(sorted(comp))
+    for m in sorted(modules):
+        if m not in index:
+            visit(m)
+    return out
+
+
+def test_no_import_circle_function_level_imports_included():
+    """The whole import graph of auvctl, lazy imports inside functions included (grimp reads
+    them too), has no circle: what a lazy ``.plot()`` reaches leads nowhere back."""
+    grimp = pytest.importorskip("grimp")
+    graph = grimp.build_graph("auvctl", cache_dir=None)
+    modules = set(graph.modules)
+    assert "auvctl.learning.driver" in modules and "auvctl.plots.tracking" in modules
+    assert _cycles(graph, modules) == []
+
+
+def test_the_cycle_finder_finds_a_circle():
+    """The finder is not vacuous: a two-module circle is found."""
+    class Graph:
+        edges = {"a": {"b"}, "b": {"a"}, "c": {"a"}}
+
+        def find_modules_directly_imported_by(self, m):
+            return self.edges.get(m, set())
+    assert _cycles(Graph(), {"a", "b", "c"}) == [["a", "b"]]

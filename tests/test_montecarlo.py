@@ -10,8 +10,8 @@ import math
 import numpy as np
 import pytest
 
+from auvctl import files
 from auvctl import montecarlo as mc
-from auvctl import results
 from auvctl.cli import main
 from auvctl.cli.montecarlo import format_table
 from auvctl.ilc import learn
@@ -98,7 +98,7 @@ def test_quantiles_count_failures_as_worst():
     assert mc._quantile(x, 0.5) == 2.5
     assert mc._quantile(x, 0.95) == math.inf
     assert mc._stats(x)["worst"] == math.inf
-    assert results.jsonable({"a": math.inf}) == {"a": None}
+    assert files.jsonable({"a": math.inf}) == {"a": None}
 
 
 @pytest.mark.parametrize("kw, match", [
@@ -307,3 +307,21 @@ def test_cli_table_shows_diverged_and_blend(capsys):
     assert _cli([*argv, "--no-startup-blend"]) == 0
     assert "start-up blend: off" in capsys.readouterr()[0]
     assert max(len(line) for line in out.splitlines()) <= 100
+
+
+def test_result_to_xarray_and_plot(with_larc):
+    ds = with_larc.to_xarray()
+    assert list(ds["column"].values) == list(with_larc.controllers)
+    assert list(ds["label"].values) == [c.label for c in with_larc.columns]
+    c = with_larc.controllers[-1]
+    np.testing.assert_array_equal(ds["total_mae"].sel(column=c).values, with_larc.total_mae[c])
+    assert ds.attrs["seed"] == with_larc.seed
+    fig = with_larc.plot()
+    labels = [t.get_text() for t in fig.axes[0].get_xticklabels()]
+    assert labels[-1].startswith("LARC-")
+
+
+def test_any_registered_law_runs_in_a_study(base):
+    res = mc.run_montecarlo(base, ("diarc", "larc"), runs=2, law="model", iterations=1)
+    assert res.info["learning"]["method"] == "model"
+    assert np.all(res.total_mae["larc-1"] < res.total_mae["diarc"])

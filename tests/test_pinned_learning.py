@@ -87,7 +87,12 @@ def test_method_totals_are_pinned(key):
     sc = auvctl.Scenario.paper("helical", disturbance=1).replace(duration=duration)
     want = json.loads(DATA.read_text())["methods"][key]
     got = auvctl.learn(sc, iterations, base="diarc", method=method).totals
-    assert got == pytest.approx(want, abs=1e-12, rel=0)
+    # The model and robust laws take Ĉ(jω) (their L = Ĉ⁻¹, the robust law's Ĉ·U) from the
+    # certificate's one evaluation (a Schur form) instead of an eigendecomposition of A: the
+    # same C up to rounding, which moves their totals by 1.1e-12 and 3.2e-11 (with the
+    # eigendecomposition they are bit-identical to the pin).
+    tol = 1e-10 if method in ("model", "robust") else 1e-12
+    assert got == pytest.approx(want, abs=tol, rel=0)
 
 
 if __name__ == "__main__" and "--write" in sys.argv:

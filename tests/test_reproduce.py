@@ -8,8 +8,7 @@ import json
 import numpy as np
 import pytest
 
-from auvctl import paper
-from auvctl import results as files
+from auvctl import files, paper
 from auvctl.cli import main
 from auvctl.report import paper_summary
 from auvctl.reproduce import LOG_EVERY, run_cases
@@ -94,14 +93,14 @@ def test_case_folder_and_size(table4):
 
 def test_plot_dir_redraws_without_simulating(table4, monkeypatch, capsys):
     out, _ = table4
-    import auvctl.ilc
+    import auvctl.learning.driver
     import auvctl.reproduce
     import auvctl.simulator
 
     def boom(*a, **k):
         raise AssertionError("auvctl plot must not simulate")
 
-    for mod in (auvctl.simulator, auvctl.reproduce, auvctl.ilc):
+    for mod in (auvctl.simulator, auvctl.reproduce, auvctl.learning.driver):
         monkeypatch.setattr(mod, "simulate", boom)
     pngs = sorted((out / "helical-d2").glob("*.png"))
     for p in pngs:

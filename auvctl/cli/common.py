@@ -15,7 +15,9 @@ import time
 import warnings
 from pathlib import Path
 
+from .. import _deprecations
 from ..errors import FieldError
+from ..learning import law_names
 from ..spec import FIELD_DOC, RunSpec
 
 # field → flag: the one table that puts a flag's name on a library message.
@@ -38,7 +40,8 @@ METAVARS = {
     "initial": "x,y,z", "model": "FILE.py", "vehicle": "FILE.json", "gains": "FILE.json",
     "sim_path": "{auto,compiled,vm}", "iterations": "N", "base": "{diarc,ismc}",
     "ilc_gains": "Lx,Ly,Lz", "ilc_cutoff": "HZ", "ilc_window": "T0,T1", "ilc_init": "FILE.npz",
-    "ilc_method": "{serial,model,robust,gradient}",
+    # the registry's laws (those of installed packages included), then a user's file
+    "ilc_method": "{" + ",".join(law_names()) + ",FILE.py:Class}",
     "startup_time": "S", "log_dt": "S",
 }
 # Flags that may be added to --config (they change where results go or how fast they come).
@@ -115,10 +118,12 @@ def spec_from_args(args: argparse.Namespace, base: RunSpec | None = None) -> Run
     return (base or RunSpec()).replace(**values)
 
 
-def warn_deprecated(command: str, old: str, new: str) -> None:
-    """A renamed option still works, with a warning on stderr."""
-    print(f"auvctl {command}: warning: {old} is deprecated; use {new}", file=sys.stderr)
-    warnings.warn(f"{old} is deprecated; use {new}", DeprecationWarning, stacklevel=2)
+def warn_deprecated(command: str, old: str) -> None:
+    """A renamed option still works, with a warning on stderr (``auvctl._deprecations``
+    ``NAMES["auvctl <command> <old>"]`` gives the new name and the removal version)."""
+    text = _deprecations.name_message(f"auvctl {command} {old}")
+    print(f"auvctl {command}: warning: {text}", file=sys.stderr)
+    warnings.warn(text, DeprecationWarning, stacklevel=2)
 
 
 def check_out_dir(out: str) -> Path:

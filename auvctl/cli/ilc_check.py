@@ -12,8 +12,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from .. import plots
-from .. import results as files
+from .. import files, plots
 from ..frequency import certify
 from ..spec import BASES, RunSpec
 from .common import add_output_arguments, add_run_arguments, check_out_dir, spec_from_args, use_agg
@@ -38,7 +37,7 @@ def run(args: argparse.Namespace) -> int:
     built = spec.build()
     # the base laws with the spec's gains (--gains), as the learning runs use them
     laws = tuple(spec.base_law(b) for b in ((spec.base,) if hasattr(args, "base") else BASES))
-    cfg = spec.learning()
+    cfg = spec.learning_law()
     cert = certify(built.scenario, gains=cfg.gains, cutoff_hz=cfg.cutoff_hz, order=cfg.order,
                    controllers=laws)
     if out_dir is not None:

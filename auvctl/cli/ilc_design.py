@@ -4,7 +4,7 @@ Chooses L = γ·Ĉ⁻¹ (an approximate inverse of the belief closed loop's map 
 learning bandwidth, per path-frame axis and coupled) and Q (cutoff, order) that make the
 predicted per-trial contraction at the disturbance line as small as possible, subject to the
 frequency-domain certificate (sup of |Q|·|1 − L·C| and σ̄ of the coupled map ≤ 1 − margin)
-over the parameter-uncertainty set (:func:`auvctl.ilc_methods.design`). Prints the design, its
+over the parameter-uncertainty set (:func:`auvctl.learning.design`). Prints the design, its
 certificate and the predicted contraction; exit 0 when a certified design exists, 1 when not.
 With no options: the paper's helical dive with Disturbance 1, base DIARC.
 """
@@ -14,9 +14,9 @@ from __future__ import annotations
 import argparse
 import sys
 
-from .. import results as files
+from .. import files
 from ..errors import FieldError
-from ..ilc_methods import design
+from ..learning import design
 from ..spec import RunSpec
 from .common import add_output_arguments, add_run_arguments, check_out_dir, spec_from_args
 
@@ -60,4 +60,4 @@ def run(args: argparse.Namespace) -> int:
                                         "spec": spec.to_dict()}) + "\n")
     else:
         print(d.format())
-    return 0 if d.certified else 1
+    return 0 if d.holds else 1

@@ -11,17 +11,16 @@ import argparse
 import os
 import sys
 
-from .. import results as files
+from .. import files
 from ..errors import FieldError
 from ..montecarlo import (
     DIVERGED_AFTER,
     DIVERGED_M,
-    LEARNING,
     column_label,
     run_montecarlo,
 )
 from ..report import table
-from ..spec import FIELD_DOC, RunSpec
+from ..spec import FIELD_DOC, LEARNING, RunSpec
 from .common import (
     Progress,
     add_output_arguments,
@@ -39,7 +38,7 @@ NAME = "montecarlo"
 PER_SAMPLE = ("deviation", "seed", "initial", "strict", "ilc_init", "log_dt")
 BASE_FIELDS = tuple(f for f in RunSpec.fields() if f not in PER_SAMPLE)
 # The study's own defaults on top of RunSpec's (shown in --help).
-DEFAULTS = RunSpec(controller=("ismc", "diarc", LEARNING), iterations=2, startup_blend=True)
+DEFAULTS = RunSpec(controller=("ismc", "diarc", *LEARNING), iterations=2, startup_blend=True)
 WIDTH = 100        # the printed summary fits this many columns
 
 
@@ -94,7 +93,7 @@ def _default_workers() -> int:
 
 def run(args: argparse.Namespace) -> int:
     if args.old_path is not None:
-        warn_deprecated(NAME, "--path", "--sim-path")
+        warn_deprecated(NAME, "--path")
         if not hasattr(args, "sim_path"):
             args.sim_path = args.old_path
     spec = spec_from_args(args, DEFAULTS)
@@ -104,14 +103,15 @@ def run(args: argparse.Namespace) -> int:
         raise FieldError("scheduler", args.scheduler, "must look like tcp://HOST:PORT")
     out_dir = check_out_dir(args.out) if args.out is not None else None
     built = spec.build()
-    controllers = [LEARNING if built.learns(k) else law for k, law in enumerate(built.laws)]
+    controllers = [built.spec.controller[k] if built.learns(k) else law
+                   for k, law in enumerate(built.laws)]
     larc_base = next((law for k, law in enumerate(built.laws) if built.learns(k)), spec.base)
     bar = Progress(NAME, runs, unit="sample", quiet=args.quiet)
     try:
         res = run_montecarlo(built.scenario, controllers, runs=runs, seed=seed, workers=workers,
                              scheduler=args.scheduler, progress=bar, path=spec.sim_path,
                              startup_blend=spec.startup_blend, startup_time=spec.startup_time,
-                             iterations=spec.iterations, ilc=spec.learning(),
+                             iterations=spec.iterations, law=spec.learning_law(),
                              larc_base=larc_base)
     except ImportError as exc:
         raise FieldError("scheduler", args.scheduler, str(exc).splitlines()[0]) from None

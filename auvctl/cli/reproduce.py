@@ -18,7 +18,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from .. import results as files
+from .. import files
 from ..errors import FieldError
 from ..paper import CASES, case_label
 from ..report import format_report, summary_table, table_doc, tables_markdown
@@ -88,7 +88,7 @@ def run(args: argparse.Namespace) -> int:
         use_agg()
     runs, case_docs, docs, written = [], [], {}, []
     try:
-        todo = iter_cases(laws, cases, progress=progress, ilc=spec.learning(),
+        todo = iter_cases(laws, cases, progress=progress, ilc=spec.learning_law(),
                           base=spec.base, log_every=every)
         if out_dir is not None and not args.full:
             # Simulate every case first, then draw and write: the decimated runs of all

@@ -16,10 +16,9 @@ import argparse
 import dataclasses
 import sys
 
-from .. import results as files
+from .. import files
 from ..errors import FieldError
-from ..ilc import LearningError, learn
-from ..ilc_methods import learn_method
+from ..learning import LearningError, learn
 from ..report import format_report
 from ..simulator import simulate
 from ..startup import blend_info, blend_input
@@ -134,16 +133,9 @@ def run(args: argparse.Namespace) -> int:
                 results.append(dataclasses.replace(
                     res, info={**res.info, "startup_blend": startup}))
                 continue
-            try:
-                if spec.ilc_method == "serial":        # the paper's law, with every option
-                    res = learn(sc, spec.iterations, base=law, ilc=spec.learning(),
-                                init=built.ilc_init, strict=spec.strict, path=spec.sim_path,
-                                progress=lambda d, n, b=done: bar(b + d), name=name,
-                                startup_time=startup)
-                else:                                  # beyond the paper, each its defaults
-                    res = learn_method(sc, spec.iterations, method=spec.ilc_method, base=law,
-                                       path=spec.sim_path, name=name,
-                                       progress=lambda d, n, b=done: bar(b + d))
+            try:                              # every law through the one driver
+                res = learn(sc, **built.learning_arguments(k), name=name,
+                            progress=lambda d, n, b=done: bar(b + d))
             except LearningError as exc:     # keep and write the trials already done
                 res, failure = exc.result, exc
             learning.append(res)

@@ -15,16 +15,16 @@ so no measured signal is differentiated.
 
 from __future__ import annotations
 
-import warnings
 from dataclasses import asdict, dataclass, field
 
 import casadi as ca
 import numpy as np
 
-from .. import adaptation
+from .. import _deprecations, adaptation
+from ..errors import check_bool, check_number, check_sequence
 from ..params import LUMPED_SIZES as SIZES  # (5, 5, 4): θ1, θ2, θ3 of Eq. 21
 from ..params import lumped
-from .base import DynamicsLaw, LawContext, check_positive, robust_bound
+from .base import DynamicsLaw, LawContext, robust_bound
 
 NU_INDEX = (5, 8, 9)   # u, q, r in the state vector
 
@@ -43,7 +43,8 @@ class DIARCGains:
     indefinite. ``tau_f`` is the time constant of the regression filter H_f; the filtered
     applied input it produces is the state block ``tau_filt``.
 
-    ``nu=`` is the deprecated spelling of ``nu_norm=`` (warns; removed in 0.3).
+    ``nu=`` is the deprecated spelling of ``nu_norm=`` (warns; removed in 0.4.0, the date
+    moved from 0.3 when 0.3.0 shipped with it still in use by saved configs).
 
     With the paper's α, ν and Γ(0), Γ_i grows to trace ρ_M within seconds and Eq. 30 then
     freezes it, so the estimator acts as a fixed-gain normalised gradient that tracks the
@@ -67,21 +68,18 @@ class DIARCGains:
 
     def __post_init__(self) -> None:
         if self.nu is not None:
-            warnings.warn("DIARCGains(nu=...) is deprecated; use nu_norm=... (ν_i of Eq. 29)",
-                          DeprecationWarning, stacklevel=3)
+            _deprecations.warn_name("DIARCGains(nu=...)", stacklevel=3)
             object.__setattr__(self, "nu_norm", self.nu)
             object.__setattr__(self, "nu", None)
         for name in ("k", "eps", "dc_max", "nu_norm", "alpha", "gamma0", "rate_max", "gamma_dc",
                      "rate_max_dc", "D_max", "rho_M"):
-            vals = check_positive("DIARCGains", name, getattr(self, name),
-                                  allow_zero=name in ("dc_max", "alpha", "D_max"))
-            if len(vals) != 3:
-                raise ValueError(f"DIARCGains.{name} needs 3 values (surge, pitch, yaw), "
-                                 f"got {getattr(self, name)!r}")
-            object.__setattr__(self, name, vals)
-        check_positive("DIARCGains", "tau_f", self.tau_f)
-        if not isinstance(self.adapt, bool):
-            raise ValueError(f"DIARCGains.adapt must be True or False, got {self.adapt!r}")
+            zero_ok = name in ("dc_max", "alpha", "D_max")
+            object.__setattr__(self, name, check_sequence(
+                getattr(self, name), name, 3, "DIARCGains",
+                what="finite numbers (surge, pitch, yaw)", positive=not zero_ok,
+                nonnegative=zero_ok))
+        check_number(self.tau_f, "tau_f", "DIARCGains", positive=True, note="s")
+        object.__setattr__(self, "adapt", check_bool(self.adapt, "adapt", "DIARCGains"))
 
 
 def _layout(sizes=SIZES):

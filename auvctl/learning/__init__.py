@@ -1,0 +1,49 @@
+"""Learning over repeated trials: one law interface, one registry, one trial driver.
+
+* :mod:`~auvctl.learning.base` — :class:`Trial` (what the vehicle measured),
+  :class:`LearningLaw` (a validated configuration that starts a learner whose
+  ``update(trial)`` gives the next shift), the registry of laws.
+* :mod:`~auvctl.learning.driver` — :func:`learn`, the one trial driver, and
+  :class:`ILCResult`.
+* :mod:`~auvctl.learning.filters` — the Q filter, the start-up taper, the held input
+  [U, U̇, Ü], FFT filters.
+* The laws: :mod:`~auvctl.learning.serial` (the paper's, Eq. 4), :mod:`~.model`
+  (model-based with virtual trials), :mod:`~.robust` (what repeats), :mod:`~.gradient`
+  (adjoint of the belief trial map); :mod:`~.surrogate` (the belief model they use) and
+  :mod:`~.design` (the model-based filter chosen by the certificate).
+"""
+
+from .base import (
+    ENTRY_POINT_GROUP,
+    LAWS,
+    LearningContext,
+    LearningLaw,
+    Trial,
+    describe,
+    law_class,
+    law_names,
+    law_record,
+    make_law,
+)
+from .design import Design, design
+from .driver import (
+    ILCResult,
+    LearningError,
+    SensorNoise,
+    belief_scenario,
+    learn,
+    phase_jitter,
+    random_phases,
+)
+from .filters import QFilter, ilc_input, taper
+from .gradient import GradientILC
+from .model import ModelILC
+from .robust import RobustILC
+from .serial import SerialILC, serial_update
+from .surrogate import Surrogate, estimate_disturbance
+
+__all__ = ["Trial", "LearningContext", "LearningLaw", "LAWS", "ENTRY_POINT_GROUP", "law_names",
+           "law_class", "law_record", "make_law", "describe", "QFilter", "ilc_input", "taper",
+           "SerialILC", "serial_update", "ModelILC", "RobustILC", "GradientILC", "ILCResult",
+           "LearningError", "SensorNoise", "belief_scenario", "learn", "phase_jitter",
+           "random_phases", "Surrogate", "estimate_disturbance", "Design", "design"]
