@@ -2,7 +2,7 @@
 
 Writes into ``--out`` (default ``out/analysis``):
 
-* ``certificate.txt`` / ``certificate.json`` — the default design (auvctl.ilc defaults),
+* ``certificate.txt`` / ``certificate.json`` — the default design (SerialILC's defaults),
   sweep of cutoffs and orders, model-vs-data and predicted-vs-measured contraction;
 * ``bound.png`` — |Q|·|1 − L_i C_ii| per axis and σ̄ of the coupled map, per trim and law;
 * ``nyquist.png`` — L·C(jω) against the disc |1 − z| < 1;

@@ -1,4 +1,4 @@
-"""Side by side: the learning methods of :mod:`auvctl.ilc_methods` on the four paper cases.
+"""Side by side: the learning laws of :mod:`auvctl.learning` on the four paper cases.
 
 Writes to ``--out``: ``ilc_methods.json`` (every number), ``ilc_methods.md`` (the tables),
 ``learning_curves.png`` (all methods on one plot per case), ``nonrepeating.png``.
@@ -6,7 +6,7 @@ Writes to ``--out``: ``ilc_methods.json`` (every number), ``ilc_methods.md`` (th
     python analysis/ilc_methods.py --out out/ilc_methods [--iterations 3] [--quick]
 
 Parts: (1) method × case × trial total MAE and MSE (DIARC base, each method's defaults);
-(2) the model-based design and its certificate (:func:`auvctl.ilc_methods.design`), and its
+(2) the model-based design and its certificate (:func:`auvctl.learning.design`), and its
 predicted against measured per-trial contraction at 0.3 rad/s on ISMC; (3) non-repeating
 trials on the helical dive with Disturbance 1: phases drawn afresh every trial and a 0.3 rad
 phase jitter, total MAE ÷ the no-learning total on the same draw.
@@ -21,9 +21,12 @@ from pathlib import Path
 
 import numpy as np
 
+import auvctl
 from auvctl import frequency as freq
-from auvctl import ilc_methods as M
-from auvctl.ilc import phase_jitter, random_phases
+from auvctl import learning as M
+from auvctl.learning import phase_jitter, random_phases
+from auvctl.learning.filters import inverse_filter
+from auvctl.learning.surrogate import belief_linearization, nominal_response
 from auvctl.scenarios import Scenario
 from auvctl.simulator import simulate
 
@@ -47,7 +50,7 @@ def side_by_side(iterations: int, cases=CASES, gradient_cases=("helical-d1",)) -
             variants["gradient"] = ("gradient", {})
         for label, (method, opts) in variants.items():
             t0 = time.perf_counter()
-            r = M.learn_method(sc, iterations, method, base="diarc", **opts)
+            r = auvctl.learn(sc, iterations, base="diarc", method=method, **opts)
             out[case][label] = {"mae": r.totals, "mse": r.totals_mse,
                                 "ratio": [x / r.totals[0] for x in r.totals],
                                 "update_s": r.info["update_s"],
@@ -64,12 +67,12 @@ def contraction_ismc(design: M.Design, iterations: int = 3) -> dict:
     sc = Scenario.paper("helical", disturbance=1)
     cfg = M.ModelILC(gain=design.gain, cutoff_hz=design.cutoff_hz, order=design.order,
                      virtual=0)
-    r = M.learn_method(sc, iterations, "model", base="ismc", config=cfg)
+    r = auvctl.learn(sc, iterations, base="ismc", method=cfg)
     ph = np.array([freq.phasor(tr.t, tr.errors[:, :3]) for tr in r.trials])
     measured = np.abs(ph[1:]) / np.abs(ph[:-1])
-    lins = M.belief_linearization(sc, "ismc")
+    lins = belief_linearization(M.belief_scenario(sc), "ismc")
     w0 = np.array([freq.OMEGA_DIST])
-    L0 = M.inverse_filter(M.nominal_response(lins, w0), design.gain)[0]
+    L0 = inverse_filter(nominal_response(lins, w0), design.gain)[0]
     C0 = freq.linearize("helix", "ismc", sc, operating="disturbed").response(w0)[0]
     q = float(freq.q_gain(w0, design.cutoff_hz, design.order, sc.dt)[0])
     Mq = q * (np.eye(3) - L0 @ C0)
@@ -94,7 +97,8 @@ def nonrepeating(iterations: int = 5) -> dict:
         out[label] = {"no_learning": base}
         for method in ("serial", "model", "robust"):
             opts = {"virtual": 0} if method == "model" else {}
-            r = M.learn_method(sc, iterations, method, base="diarc", trial_scenario=make, **opts)
+            r = auvctl.learn(sc, iterations, base="diarc", method=method, trial_scenario=make,
+                             **opts)
             ratio = [a / b for a, b in zip(r.totals, base, strict=True)]
             out[label][method] = {"mae": r.totals, "ratio": ratio,
                                   "mean_1_5": float(np.mean(ratio[1:])),
@@ -123,7 +127,7 @@ def markdown(res: dict) -> str:
             p = dd["predicted"]
             lines.append(f"| model ({base}) | {dd['L']} | {dd['cutoff_hz']} Hz order "
                          f"{dd['order']} | {dd['sup']:.4f} "
-                         f"({'certified' if dd['certified'] else 'UNCERTIFIED'}) | "
+                         f"({'holds' if dd['holds'] else 'does not hold'}) | "
                          + ", ".join(f"{p[a]:.4f}" for a in freq.AXES) + " |")
         lines.append("| robust | Ĉ⁻¹·g, 0 ≤ g ≤ 1 | 0.15 Hz order 2 | uncertified (trial-varying "
                      "gain; at g = 1 the model design's bound) | — |")

@@ -704,11 +704,11 @@ def case_figures(case, learning=None, lazy: bool = False) -> dict:
     else:
         runs, scenario, reference, name = (case.results, case.scenario, None,
                                            case.scenario.name)
-    trials = [r for r in runs if str(r.controller).lower() == "larc"]
+    trials = [r for r in runs if Column.of(r).learns]
     if learning is None and trials:
         learning = trials
     others = {_column_name(r): r.metrics.total_mae for r in runs
-              if str(r.controller).lower() != "larc" and r.metrics is not None}
+              if not Column.of(r).learns and r.metrics is not None}
     table = paper_tables().get(CASES[name][2], {}) if name in CASES else {}
     paper = {}
     for k in (1, 2):

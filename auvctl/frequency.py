@@ -440,8 +440,11 @@ class Certificate:
     ``entries``: one dict per (controller, trim, axis ∈ along/cross/vertical/coupled) with the
     supremum over frequency and over the uncertainty set (``sup``), the frequency where it
     peaks (``omega_peak`` rad/s) and the belief that attains it (``draw``), plus the value at
-    the disturbance line ω0 = 0.3 rad/s (``at_omega0``). ``holds`` is True when every sup < 1;
-    ``margin`` = 1 − max sup.
+    the disturbance line ω0 = 0.3 rad/s (``at_omega0``). ``holds`` — the one verdict, for the
+    serial law's certificate (:func:`certify`) and the model-based design
+    (:func:`auvctl.learning.design`) alike — is True when every sup < ``required`` (1, or
+    1 − the margin a design asks for); ``margin`` = 1 − max sup. ``learning_filter`` says
+    which L was certified ("" for the serial law's static ``gains``).
     """
 
     gains: tuple
@@ -457,6 +460,8 @@ class Certificate:
     seconds: float = 0.0
     source: str = ""
     operating: str = "disturbed"
+    learning_filter: str = ""
+    required: float = 1.0
 
     @property
     def sup(self) -> float:
@@ -464,7 +469,7 @@ class Certificate:
 
     @property
     def holds(self) -> bool:
-        return self.sup < 1.0
+        return self.sup < self.required
 
     @property
     def margin(self) -> float:
@@ -493,13 +498,16 @@ class Certificate:
                 "q_filter": "Butterworth low-pass applied by sosfiltfilt, |Q0|^2",
                 "omega_range": [float(self.omega[0]), float(self.omega[-1])],
                 "n_omega": int(self.omega.size), "draws": list(self.draws),
+                "learning_filter": self.learning_filter or f"diag{tuple(self.gains)}",
+                "required": float(self.required),
                 "holds": bool(self.holds), "sup": float(self.sup),
                 "margin": float(self.margin), "seconds": float(self.seconds),
                 "entries": [dict(e) for e in self.entries]}
 
     def format(self) -> str:
-        lines = [f"Serial ILC convergence certificate — {self.scenario}",
-                 f"L = {self.gains}, Q = Butterworth order {self.order}, cutoff "
+        lines = [f"ILC convergence certificate — {self.scenario}",
+                 f"L = {self.learning_filter or self.gains}, Q = Butterworth order "
+                 f"{self.order}, cutoff "
                  f"{self.cutoff_hz:g} Hz, applied forward-backward (|Q0|²); dt = {self.dt} s",
                  f"ω ∈ [{self.omega[0]:.3g}, {self.omega[-1]:.4g}] rad/s ({self.omega.size} "
                  f"points); {len(self.draws)} beliefs per trim; operating point: "
@@ -507,12 +515,13 @@ class Certificate:
                  f"{'law':6s} {'trim':9s} {'axis':9s} {'sup':>7s} {'at ω rad/s':>11s} "
                  f"{'@0.3':>7s}  worst belief"]
         for e in self.entries:
-            flag = "" if e["sup"] < 1 else "  FAILS"
+            flag = "" if e["sup"] < self.required else "  FAILS"
             lines.append(f"{e['controller']:6s} {e['trim']:9s} {e['axis']:9s} {e['sup']:7.4f} "
                          f"{e['omega_peak']:11.4g} {e['at_omega0']:7.4f}  {e['draw']}{flag}")
         verdict = "HOLDS" if self.holds else "DOES NOT HOLD"
+        need = "" if self.required == 1.0 else f", required < {self.required:.2f}"
         lines.append(f"certificate {verdict}: sup = {self.sup:.4f}, margin = {self.margin:+.4f}"
-                     f" ({self.seconds:.1f} s)")
+                     f"{need} ({self.seconds:.1f} s)")
         return "\n".join(lines)
 
 
@@ -532,25 +541,39 @@ def certify(scenario: Scenario | None = None, gains=None, cutoff_hz: float | Non
     base = scenario or _default_scenario()
     gains, cutoff_hz, order = _design(gains, cutoff_hz, order)
     resp = responses(base, controllers, trims, n_random, seed, omega, operating)
+    return certificate(resp, gains, cutoff_hz, order, base, seconds=time.perf_counter() - t0,
+                       source=design_defaults()["source"], operating=operating)
+
+
+def certificate(resp: dict, L, cutoff_hz: float, order: int, scenario: Scenario,
+                learning_filter: str = "", required: float = 1.0, **kw) -> Certificate:
+    """The certificate of a learning filter ``L`` and Q (``cutoff_hz``, ``order``) over the
+    responses ``resp`` of :func:`responses`: :func:`bounds` at every frequency, trim, belief
+    and base law. ``L`` is the serial law's three gains or a dynamic L (nω, 3, 3) on the
+    responses' grid (then ``learning_filter`` names it). The one certificate: :func:`certify`
+    and :func:`auvctl.learning.design` both build theirs here."""
+    static = np.ndim(L) == 1
+    gains = tuple(float(g) for g in L) if static else ()
     entries, curves, lc = [], {}, {}
     labels, om = None, None
     for (name, trim), r in resp.items():
         om, labels = r["omega"], r["labels"]
-        q = q_gain(om, cutoff_hz, order, base.dt)
-        b = bounds(r["C"], q, gains)                      # (n_draw, nω, 4)
+        q = q_gain(om, cutoff_hz, order, scenario.dt)
+        b = bounds(r["C"], q, L)                          # (n_draw, nω, 4)
         i0 = int(np.argmin(np.abs(om - OMEGA_DIST)))
         curves[(name, trim)] = b.max(axis=0)
-        lc[(name, trim)] = np.asarray(gains) * np.diagonal(r["C"], axis1=-2, axis2=-1)
+        lc[(name, trim)] = (np.asarray(L) * np.diagonal(r["C"], axis1=-2, axis2=-1) if static
+                            else np.diagonal(L @ r["C"], axis1=-2, axis2=-1))
         for a, axis in enumerate((*AXES, "coupled")):
             d, k = np.unravel_index(int(np.argmax(b[:, :, a])), b.shape[:2])
             entries.append({"controller": name, "trim": trim, "axis": axis,
                             "sup": float(b[d, k, a]), "omega_peak": float(om[k]),
                             "draw": labels[d], "at_omega0": float(b[:, i0, a].max()),
-                            "gain": float(gains[a]) if a < 3 else None})
-    return Certificate(gains=gains, cutoff_hz=cutoff_hz, order=order, dt=base.dt,
-                       scenario=base.label, draws=list(labels or []), omega=om, entries=entries,
-                       curves=curves, lc=lc, seconds=time.perf_counter() - t0,
-                       source=design_defaults()["source"], operating=operating)
+                            "gain": gains[a] if static and a < 3 else None})
+    return Certificate(gains=gains, cutoff_hz=cutoff_hz, order=order, dt=scenario.dt,
+                       scenario=scenario.label, draws=list(labels or []), omega=om,
+                       entries=entries, curves=curves, lc=lc, learning_filter=learning_filter,
+                       required=required, **kw)
 
 
 def sweep(cutoffs_hz=(0.05, 0.1, 0.25, 0.5, 1.0, 2.0), orders=(1, 2, 4), **kw) -> list[dict]:
@@ -715,7 +738,7 @@ def agreement(pred: float, meas: float, rel: float = 0.10, abs_small: float = 0.
     return abs(meas - pred) <= tol
 
 
-__all__ = ["OMEGA_DIST", "AXES", "TRIMS", "deviation_groups", "design_defaults",
+__all__ = ["OMEGA_DIST", "AXES", "TRIMS", "deviation_groups", "certificate", "design_defaults",
            "q_sos", "q_gain",
            "default_grid", "trim_trajectory", "trim_scenario", "Draw", "uncertainty_set",
            "Linearization", "linearize", "responses", "bounds", "Certificate", "certify",

@@ -74,17 +74,29 @@ class RunningMetrics:
         t = np.asarray(t, dtype=float)
         if t.size:
             self.t_last = float(t[-1])
-        mask = t >= self.t_start - 1e-9
-        if not mask.any():
+        # the samples with t ≥ t_start: a tail of the block when t increases (a simulator's
+        # blocks), else a mask
+        thr = self.t_start - 1e-9
+        if t.size and np.all(t[1:] >= t[:-1]):
+            sel = slice(int(np.searchsorted(t, thr, side="left")), None)
+            m = t.size - sel.start
+        else:
+            sel = t >= thr
+            m = int(sel.sum())
+        if not m:
             return self
-        # angles wrapped to degrees; rows are axes so each sum is one contiguous reduction
-        e = np.ascontiguousarray(errors_in_units(np.asarray(errors)[mask]).T)
+        # one copy, rows are axes (each sum one contiguous reduction); angles to wrapped
+        # degrees in place (the operations of errors_in_units, in its order)
+        e = np.array(np.asarray(errors, dtype=float)[sel].T, order="C")
+        ang = e[3:5]
+        np.degrees(ang, out=ang)
+        ang[:] = wrap_deg(ang)
         block = np.stack([np.add.reduce(np.abs(e), axis=1), np.add.reduce(e ** 2, axis=1)])
         s = self._sum + block                       # Neumaier (improved Kahan) summation
         big = np.abs(self._sum) >= np.abs(block)
         self._comp += np.where(big, (self._sum - s) + block, (block - s) + self._sum)
         self._sum = s
-        self.count += int(mask.sum())
+        self.count += m
         return self
 
     def result(self) -> Metrics:

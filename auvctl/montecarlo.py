@@ -110,10 +110,11 @@ def sample_scenario(base: Scenario, draws: dict) -> Scenario:
 
 # --------------------------------------------------------------------------- workers
 
-_WORKER: dict = {}      # payload digest -> base Scenario (per process)
+_WORKER: dict = {}      # payload digest -> (base Scenario, plan) (per process)
 
 
-def _base_from_payload(payload: bytes) -> Scenario:
+def _base_from_payload(payload: bytes) -> tuple:
+    """(base scenario, plan) of a study; unpickled once per worker and study."""
     key = hashlib.sha256(payload).hexdigest()
     if key not in _WORKER:
         _WORKER.clear()          # one study at a time per worker keeps memory flat
@@ -138,13 +139,16 @@ def classify(t: np.ndarray, errors: np.ndarray, limit: float = DIVERGED_M,
         ends before ``after``) and ``diverged_t`` (first time beyond ``limit``, s, or None).
     """
     t = np.asarray(t, dtype=float)
-    pos = np.linalg.norm(np.asarray(errors, dtype=float)[:, 0:3], axis=1)
     window = t >= after
     if not window.any():
         return {"diverged": False, "max_error": math.nan, "diverged_t": None}
-    p, tw = pos[window], t[window]
-    beyond = p > limit
-    return {"diverged": bool(beyond.any()), "max_error": float(np.max(p)),
+    # a run's times increase: the window is a tail (a view, no copy), else a mask
+    sel = slice(int(np.argmax(window)), None) if np.all(t[1:] >= t[:-1]) else window
+    e = np.asarray(errors, dtype=float)[sel, 0:3]
+    p2 = e[:, 0] ** 2 + e[:, 1] ** 2 + e[:, 2] ** 2     # |η_1e|², compared without roots
+    beyond = p2 > limit * limit
+    tw = t[sel]
+    return {"diverged": bool(beyond.any()), "max_error": math.sqrt(float(np.max(p2))),
             "diverged_t": float(tw[np.argmax(beyond)]) if beyond.any() else None}
 
 
@@ -187,7 +191,8 @@ def _run_sample(base: Scenario, draws: dict, plan: dict, path: str) -> dict:
         message = None
         try:                              # scored trials only: no shift after the last one
             trials = run_learning(scn, lrn["law"], lrn["base"], lrn["iterations"], path=path,
-                                  startup_time=T, name=lrn["name"], feedforward=False).trials
+                                  startup_time=T, name=lrn["name"], feedforward=False,
+                                  offset=blend).trials
         except LearningError as exc:      # the trials done before the failure are kept
             trials, message = exc.result.trials, _short(exc.__cause__ or exc)
         if lrn["reuse"] is not None:
@@ -214,11 +219,10 @@ def _same_law(a, b) -> bool:
     return type(a) is type(b) and a.to_dict() == b.to_dict()
 
 
-def _init_worker(payload: bytes, env: dict, plan: dict, path: str) -> None:
+def _init_worker(payload: bytes, env: dict, path: str) -> None:
     """Process-pool initializer: same cache and compiler as the parent; build loops once."""
     os.environ.update(env)
-    base = _base_from_payload(payload)
-    _prebuild(base, plan, path)
+    _prebuild(*_base_from_payload(payload), path)
 
 
 def _prebuild(base: Scenario, plan: dict, path: str) -> None:
@@ -228,25 +232,31 @@ def _prebuild(base: Scenario, plan: dict, path: str) -> None:
         simulate(tiny, law, path=path)
 
 
-def _pool_task(payload: bytes, draws: dict, plan: dict, path: str) -> dict:
-    return _run_sample(_base_from_payload(payload), draws, plan, path)
+def _pool_task(payload: bytes, draws: dict, path: str) -> dict:
+    base, plan = _base_from_payload(payload)
+    return _run_sample(base, draws, plan, path)
 
 
-def _dask_task(payload: bytes, draws: dict, plan: dict, path: str) -> dict:
-    return _run_sample(_base_from_payload(payload), draws, plan, path)
+def _dask_task(payload: bytes, draws: dict, path: str) -> dict:
+    base, plan = _base_from_payload(payload)
+    return _run_sample(base, draws, plan, path)
 
 
 
 
-def _payload(base: Scenario) -> bytes:
-    # Modules loaded from FILE.py by the CLI exist only in this process: workers cannot import
-    # them, so their functions must travel by value (cloudpickle).
+def _payload(base: Scenario, plan: dict) -> bytes:
+    """The study (base scenario and plan: laws, learning law) as sent to workers, once.
+
+    Modules loaded from FILE.py by the CLI (trajectories, disturbances, learning laws) exist
+    only in this process: workers cannot import them, so they travel by value (cloudpickle).
+    """
+    study = (base, plan)
     user_modules = [m for name, m in list(sys.modules.items())
                     if name.startswith((USER_MODULE_PREFIX, LAW_MODULE_PREFIX))]
     first = None
     if not user_modules:
         try:
-            data = pickle.dumps(base)
+            data = pickle.dumps(study)
             pickle.loads(data)
             return data
         except Exception as exc:
@@ -259,14 +269,15 @@ def _payload(base: Scenario) -> bytes:
         try:
             for module in user_modules:
                 cloudpickle.register_pickle_by_value(module)
-            return cloudpickle.dumps(base)
+            return cloudpickle.dumps(study)
         except Exception as exc:
             first = first or exc
     elif first is None:
         first = "functions from FILE.py need cloudpickle (pip install 'auvctl[dask]')"
-    raise ValueError(f"the base scenario cannot be sent to worker processes ({first}); its "
-                     "trajectory or disturbance function must be defined at module level "
-                     "(or be picklable by cloudpickle); otherwise use workers=1")
+    raise FieldError("workers", "> 1", f"the study cannot be sent to worker processes "
+                     f"({first}); its trajectory, disturbance or learning law must be defined "
+                     "at module level (or be picklable by cloudpickle); otherwise use "
+                     "workers=1")
 
 
 def _warm_cache(base: Scenario, plan: dict, path: str) -> list:
@@ -679,7 +690,7 @@ def run_montecarlo(base: Scenario, controllers=("ismc", "diarc", *LEARNING), run
     if scheduler is not None:
         info.update(backend="dask", scheduler=scheduler if isinstance(scheduler, str)
                     else getattr(scheduler, "scheduler_info", lambda: {})().get("address"))
-        _run_dask(scheduler, _payload(base), draws, plan, path, _got)
+        _run_dask(scheduler, _payload(base, plan), draws, path, _got)
     else:
         t_warm = time.perf_counter()
         compile_infos = _warm_cache(base, plan, path)
@@ -691,11 +702,11 @@ def run_montecarlo(base: Scenario, controllers=("ismc", "diarc", *LEARNING), run
             for d in draws:
                 _got(_run_sample(base, d, plan, path))
         else:
-            payload = _payload(base)
+            payload = _payload(base, plan)
             with ProcessPoolExecutor(max_workers=min(workers, runs), mp_context=_mp_context(),
                                      initializer=_init_worker,
-                                     initargs=(payload, _cache_env(), plan, path)) as pool:
-                futs = [pool.submit(_pool_task, payload, d, plan, path) for d in draws]
+                                     initargs=(payload, _cache_env(), path)) as pool:
+                futs = [pool.submit(_pool_task, payload, d, path) for d in draws]
                 try:
                     for fut in as_completed(futs):
                         _got(fut.result())
@@ -711,7 +722,7 @@ def run_montecarlo(base: Scenario, controllers=("ismc", "diarc", *LEARNING), run
     return _assemble(base, columns, runs, seed, records, info)
 
 
-def _run_dask(scheduler, payload, draws, plan, path, got) -> None:
+def _run_dask(scheduler, payload, draws, path, got) -> None:
     try:
         from distributed import Client
         from distributed import as_completed as dask_as_completed
@@ -722,7 +733,7 @@ def _run_dask(scheduler, payload, draws, plan, path, got) -> None:
     client = Client(scheduler) if own else scheduler
     try:
         pl = client.scatter(payload, broadcast=True)
-        futs = [client.submit(_dask_task, pl, d, plan, path, pure=False) for d in draws]
+        futs = [client.submit(_dask_task, pl, d, path, pure=False) for d in draws]
         for fut in dask_as_completed(futs):
             got(fut.result())
     finally:

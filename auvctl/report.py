@@ -112,7 +112,7 @@ def format_report(summary: dict, scenario) -> str:
     rows = [[desc] + [f"{100 * r['saturation'][j]:.1f} %" for r in runs]
             for j, desc in enumerate(sat)]
     out += ["", "Inputs on their limits (fraction of samples):", table(["Input"] + names, rows)]
-    learning = [r for r in all_runs if r["controller"] == "larc"]
+    learning = [r for r in all_runs if Column.of(r).learns]
     if learning:
         out += ["", "Learning trials (MAE over t ≥ 100 s; trial 0 is the base law alone; "
                 "m and deg):", learning_table(learning)]
@@ -147,9 +147,7 @@ def _alias(col: str, table_key: str) -> str:
 def _our_column(results, col: str):
     """The result of the paper's column ``col``: LARC = LARC-1; LARC-k the k-th learning
     trial; a plain law its run."""
-    want = Column.parse(col.lower())
-    if col == "LARC":
-        want = Column("larc", 1, PAPER_BASE)
+    want = Column.parse(col.lower() if col != "LARC" else f"{col.lower()}-1")
     for r in results:
         got = Column.of(r)
         if got.key == want.key and (not got.learns or got.base == PAPER_BASE):

@@ -36,6 +36,9 @@ from .scenarios import Scenario
 from .vehicles import PAPER
 
 CHUNK = 1000
+# At full rate the stored rows of consecutive chunks are contiguous, so ``on_chunk`` is called
+# once per ``ON_CHUNK_BATCH`` chunks (fewer Python calls per run; memory is the stored series).
+ON_CHUNK_BATCH = 20
 # Layout of the held per-sample ILC input, all in the path frame {F} (along, cross, vertical):
 # the learned shift η_ILC = (s, h, e), its first and its second time derivative.
 ILC_ETA, ILC_ETA_DOT, ILC_ETA_DDOT = slice(0, 3), slice(3, 6), slice(6, 9)
@@ -399,9 +402,10 @@ class Loop:
             falls on the grid): ``log`` has ``ceil(n / log_every)`` rows, equal bit for bit
             to rows ``0, log_every, 2 log_every, …`` of the full-rate run.
         on_chunk : callable(t_block, log_block), optional
-            Called after each chunk with every sample of it, full rate: (m,) times and the
-            (m, n_log) log block. The arrays are reused for the next chunk: reduce them,
-            do not keep them.
+            Called with every sample of the run, block by block, in order: (m,) times and the
+            (m, n_log) log block — after each chunk, or at full rate after each
+            ``ON_CHUNK_BATCH`` chunks (and the last). The arrays may be reused for the next
+            block: reduce them, do not keep them.
 
         Returns
         -------
@@ -411,7 +415,8 @@ class Loop:
         Notes
         -----
         Every sample is checked for non-finite values (the run stops at the first one with
-        :class:`SimulationError`). Memory: the stored series plus O(``CHUNK``) buffers, so
+        :class:`SimulationError`). Memory: the stored series plus O(``ON_CHUNK_BATCH`` ×
+        ``CHUNK``) buffers, so
         with ``log_every`` > 1 it does not grow with the horizon beyond the stored rows.
         """
         if isinstance(log_every, bool) or not isinstance(log_every, (int, np.integer)) \
@@ -437,18 +442,22 @@ class Loop:
         # buffer whose every-th rows are copied out. One set per run (thread-safe).
         calls: dict[int, BufferedFunction] = {}
         z_end = np.empty_like(z)
-        buf = None if full else np.empty((CHUNK, n_log))
-        t_buf = np.empty(CHUNK)
+        batch = ON_CHUNK_BATCH * CHUNK
+        # decimated: the last samples of up to ``batch`` rows wait here for on_chunk, so that
+        # on_chunk sees the same blocks at every stored rate (bit-identical metrics)
+        buf = None if full else np.empty((batch, n_log))
+        t_buf = np.empty(batch)
         zero_ilc = np.zeros((CHUNK, self.n_in)) if ilc is None else None
         last_row = None                            # last sample of the previous chunk
         pad = None
-        k = 0
+        k = flushed = 0                            # flushed: samples given to on_chunk
         while k < n:
             m = min(CHUNK, n - k)
-            t_blk = t_buf[:m]
+            pos = k - flushed                      # where this chunk sits in the batch
+            t_blk = t_buf[pos:pos + m]
             t_blk[:] = (k + np.arange(m)) * dt     # = (arange(n) * dt)[k:k + m], bit for bit
             ilc_blk = zero_ilc[:m] if ilc is None else ilc[k:k + m]
-            out = log[k:k + m] if full else buf[:m]
+            out = log[k:k + m] if full else buf[pos:pos + m]
             if self._compiled is not None:
                 if 0 not in calls:
                     calls[0] = BufferedFunction(self._compiled)
@@ -469,19 +478,30 @@ class Loop:
                 calls[m]((z, t_blk, ilc_blk, world), (z_end, out))
             block = out
             z, z_end = z_end, z
-            bad = ~np.isfinite(block).all(axis=1)
+            pending = log[flushed:k + m] if full else buf[:pos + m]    # samples not checked
             # after a padded chunk z is past the horizon: only the kept samples are checked
-            z_checked = m == CHUNK or self._compiled is None
-            if bad.any() or (z_checked and not np.isfinite(z).all()):
-                j = int(np.argmax(bad)) if bad.any() else m - 1
-                prev = block[j - 1] if j > 0 else (last_row if last_row is not None else block[0])
-                _raise_nonfinite(t_blk[j], prev)
+            z_bad = (m == CHUNK or self._compiled is None) and not np.isfinite(z).all()
+            end = k + m == n or (k + m - flushed) >= batch             # a full batch, or the end
+            # every sample is checked once, a batch at a time (or at once when z went
+            # non-finite): a sum is finite only if every entry is (an overflow is checked)
+            if (end or z_bad) and (z_bad or not np.isfinite(pending.sum())):
+                bad = ~np.isfinite(pending).all(axis=1)
+                if bad.any() or z_bad:
+                    j = int(np.argmax(bad)) if bad.any() else len(pending) - 1
+                    prev = pending[j - 1] if j > 0 else (last_row if last_row is not None
+                                                         else pending[0])
+                    _raise_nonfinite((flushed + j) * dt, prev)
             if not full:                   # global sample k + i stored when it is on the grid
                 first = (-k) % every
                 log[(k + first) // every:(k + m + every - 1) // every] = block[first::every]
-            if on_chunk is not None:
-                on_chunk(t_blk, block)
-            last_row = block[m - 1].copy()
+            if end:
+                if on_chunk is not None:
+                    if full:
+                        on_chunk(t_out[flushed:k + m], pending)
+                    else:
+                        on_chunk(t_buf[:pos + m], pending)
+                last_row = pending[-1].copy()
+                flushed = k + m
             k += m
             if progress is not None:
                 progress(k, n)

@@ -116,12 +116,17 @@ def blend_input(scenario: Scenario, startup_time: float = STARTUP_TIME) -> np.nd
     if not applies(scenario):
         return None
     e0 = initial_path_error(scenario)
-    t = np.arange(scenario.n_steps) * scenario.dt
-    b, bd, bdd = smooth_step(t, T)
-    out = np.zeros((scenario.n_steps, N_ILC))
-    out[:, ILC_ETA] = b[:, None] * e0[None, :]
-    out[:, ILC_ETA_DOT] = bd[:, None] * e0[None, :]
-    out[:, ILC_ETA_DDOT] = bdd[:, None] * e0[None, :]
+    n = scenario.n_steps
+    t = np.arange(n) * scenario.dt
+    k = min(n, int(np.searchsorted(t, T, side="right")))      # samples with t ≤ T
+    out = np.empty((n, N_ILC))
+    for rows, tt in ((slice(0, k), t[:k]), (slice(k, n), t[k:k + 1])):
+        if rows.start == rows.stop:                     # past T every sample is the s = 1
+            continue                                    # value: computed once, broadcast
+        b, bd, bdd = smooth_step(tt, T)
+        out[rows, ILC_ETA] = b[:, None] * e0[None, :]
+        out[rows, ILC_ETA_DOT] = bd[:, None] * e0[None, :]
+        out[rows, ILC_ETA_DDOT] = bdd[:, None] * e0[None, :]
     return out
 
 

@@ -24,7 +24,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
 import auvctl  # noqa: E402
-from auvctl.ilc import SerialILC, learn  # noqa: E402
+from auvctl.learning import SerialILC, learn  # noqa: E402
 
 CASES = (("combined", 1), ("combined", 2), ("helical", 1), ("helical", 2))
 
@@ -46,7 +46,7 @@ def main(argv=None) -> int:
     for traj, dist in CASES:
         sc = auvctl.Scenario.paper(traj, dist, duration=a.duration)
         t0 = time.perf_counter()
-        res = learn(sc, iterations=a.iterations, base=a.base, ilc=cfg)
+        res = learn(sc, iterations=a.iterations, base=a.base, method=cfg)
         wall = time.perf_counter() - t0
         for kind, suffix in (("learning_curve", "learning_curve"), ("signals", "signals")):
             fig = res.plot(kind)

@@ -27,7 +27,7 @@ from pathlib import Path
 import casadi as ca
 
 import auvctl
-from auvctl.ilc import SensorNoise, learn, phase_jitter, random_phases
+from auvctl.learning import SensorNoise, learn, phase_jitter, random_phases
 
 
 def own_path(duration: float) -> auvctl.Trajectory:

@@ -62,6 +62,7 @@ def test_bad_ilc_method_flags(capsys, args, flag, why):
     assert why in err and "Traceback" not in err and err.count("\n") == 1
 
 
+@pytest.mark.slow
 def test_an_option_a_law_takes_reaches_it_and_is_recorded(capsys, tmp_path):
     code, out, err = run(capsys, "simulate", *SHORT, "--controller", "larc", "--ilc-method",
                          "model", "--ilc-cutoff", "0.1", "--iterations", "1", "--out",

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import auvctl
-from auvctl.caches import Cache, cache_sizes, clear_caches
+from auvctl.caches import Cache, cache_sizes
 from auvctl.columns import Column
 from auvctl.paper import paper_values
 from auvctl.report import run_label

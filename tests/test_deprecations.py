@@ -69,8 +69,10 @@ def _trigger(old: str):
     if old == "RunSpec.learning()":
         return isinstance(auvctl.RunSpec().learning(), SerialILC)
     if old == "Design.certified":
+        from types import SimpleNamespace
+
         from auvctl.learning.design import Design
-        d = Design("s", "diarc", 1.0, 0.15, 2, 0.1, [{"sup": 0.5}], {})
+        d = Design("s", "diarc", 1.0, 0.15, 2, 0.1, SimpleNamespace(holds=True), {})
         return d.certified is True and design is not None
     if old == "learn(ilc=...)":
         return len(auvctl.learn(sc, 0, ilc=SerialILC()).trials) == 1

@@ -1,9 +1,13 @@
-"""Smoke tests: the example scripts run against the installed package on short horizons."""
+"""Smoke tests: the example scripts run against the installed package on short horizons,
+and each asserts what its script shows (a number that falls, a file that holds what it
+should). The longer ones are marked slow."""
 
 import json
 import subprocess
 import sys
 from pathlib import Path
+
+import pytest
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 
@@ -29,6 +33,7 @@ def test_tune_kinematics_rejects_short_duration(tmp_path):
     assert p.returncode == 2 and "--duration" in p.stderr
 
 
+@pytest.mark.slow
 def test_custom_vehicle_smoke(tmp_path):
     p = run("custom_vehicle.py", "--duration", "110", "--out", str(tmp_path / "o"), cwd=tmp_path)
     assert p.returncode == 0, p.stderr
@@ -47,6 +52,7 @@ def test_custom_vehicle_smoke(tmp_path):
     assert [r["metrics"] for r in rerun["runs"]] == [r["metrics"] for r in saved["runs"]]
 
 
+@pytest.mark.slow
 def test_diarc_evidence_quick(tmp_path):
     p = run("diarc_evidence.py", "--quick", "--workers", "1", cwd=tmp_path)
     assert p.returncode == 0, p.stderr
@@ -65,9 +71,15 @@ def test_larc_learning_smoke(tmp_path):
             str(tmp_path / "l"), cwd=tmp_path)
     assert p.returncode == 0, p.stderr
     doc = json.loads((tmp_path / "l" / "learning.json").read_text())
-    assert doc, "no case in learning.json"
+    assert set(doc["cases"]) == {"combined-d1", "combined-d2", "helical-d1", "helical-d2"}
+    assert doc["config"]["gains"] == [0.4, 0.4, 0.3] and doc["base"] == "diarc"
+    for case, row in doc["cases"].items():
+        totals = [t["total_mae"] for t in row["trials"]]
+        assert [t["iteration"] for t in row["trials"]] == [0, 1]
+        assert totals[1] < 0.8 * totals[0], case               # one trial of Eq. 4 helps
 
 
+@pytest.mark.slow
 def test_larc_nonrepeating_smoke(tmp_path):
     p = run("larc_nonrepeating.py", "--iterations", "1", "--duration", "150", "--out",
             str(tmp_path / "n"), cwd=tmp_path)
@@ -79,6 +91,7 @@ def test_larc_nonrepeating_smoke(tmp_path):
     assert all(len(v) == 2 for v in rows.values())
 
 
+@pytest.mark.slow
 def test_ilc_convergence_analysis_quick(tmp_path):
     script = Path(__file__).resolve().parents[1] / "analysis" / "ilc_convergence.py"
     p = subprocess.run([sys.executable, str(script), "--quick", "--out", str(tmp_path / "a")],
@@ -91,9 +104,18 @@ def test_ilc_convergence_analysis_quick(tmp_path):
 def test_montecarlo_startup_quick(tmp_path):
     p = run("montecarlo_startup.py", "--quick", "--workers", "1", cwd=tmp_path)
     assert p.returncode == 0, p.stderr
-    assert "diverged" in p.stdout
+    rows = {}                     # controller, blend, median, p95, worst, errors, diverged
+    for line in p.stdout.splitlines():
+        parts = line.split()
+        if len(parts) == 7 and parts[1] in ("on", "off") and parts[6].isdigit():
+            rows[(parts[0], parts[1])] = int(parts[6])
+    assert {c for c, _ in rows} == {"ISMC", "DIARC", "LARC-1", "LARC-2"}
+    # with the start-up blend no sample diverges; without it DIARC does on this seed
+    assert all(n == 0 for (c, blend), n in rows.items() if blend == "on")
+    assert rows[("DIARC", "off")] >= 1
 
 
+@pytest.mark.slow
 def test_own_vehicle_smoke(tmp_path):
     p = run("own_vehicle.py", "--duration", "110", "--iterations", "1", "--out",
             str(tmp_path / "o"), cwd=tmp_path)

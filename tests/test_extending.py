@@ -80,3 +80,17 @@ def test_the_user_law_reached_simulate_and_was_recorded(scratch, monkeypatch, ca
     assert main(argv[:-1] + ["--ilc-gains", "0.5,0.5,0.5"]) == 2
     err = capsys.readouterr().err
     assert err.startswith("auvctl simulate: error: --ilc-gains: ") and "not used by" in err
+
+
+def test_the_user_law_runs_in_a_study_on_worker_processes(scratch, monkeypatch, capsys):
+    """A law from FILE.py travels to the workers by value, as user trajectories do."""
+    monkeypatch.chdir(scratch)
+    argv = ["montecarlo", "--runs", "2", "--workers", "2", "--duration", "120", "--dt", "0.05",
+            "--controller", "diarc,larc", "--iterations", "1", "--ilc-method",
+            "my_law.py:ScalarILC", "--json", "--quiet"]
+    assert main(argv) == 0, capsys.readouterr().err
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["info"]["learning"]["method"] == "scalar"
+    one = main(argv[:4] + ["1"] + argv[5:])
+    assert one == 0
+    assert json.loads(capsys.readouterr().out)["summary"] == doc["summary"]   # same numbers

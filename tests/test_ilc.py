@@ -293,3 +293,13 @@ def test_startup_blend_leaves_paper_starts_alone():
     assert a.totals == b.totals
     with pytest.raises(ValueError, match="startup_time"):
         learn(sc, iterations=0, startup_time=-1.0)
+
+
+@pytest.mark.parametrize("n", [2, 3, 7, 1000])
+def test_ilc_input_rates_are_numpy_gradient_bit_for_bit(n):
+    U = np.random.default_rng(n).standard_normal((n, 3))
+    out = ilc_input(U, 0.01)
+    Ud = np.gradient(U, 0.01, axis=0)
+    np.testing.assert_array_equal(out[:, 0:3], U)
+    np.testing.assert_array_equal(out[:, 3:6], Ud)
+    np.testing.assert_array_equal(out[:, 6:9], np.gradient(Ud, 0.01, axis=0))

@@ -208,7 +208,8 @@ def _truth_changed(sc):
     return sc.replace(true_params=true, disturbance=auvctl.disturbance.resolve(2))
 
 
-@pytest.mark.parametrize("method", ["serial", "model", "robust", "gradient"])
+@pytest.mark.parametrize("method", ["serial", "model", "robust",
+                                    pytest.param("gradient", marks=pytest.mark.slow)])
 def test_a_law_uses_the_belief_and_the_measurements_only(sc, trial0, method):
     """Change the truth, keep the belief and the recorded trial: identical shifts."""
     short = sc.replace(duration=120.0)
@@ -245,3 +246,26 @@ def test_learn_takes_strict_and_noise_for_every_law_with_a_spec(sc):
         auvctl.learn(spec.replace(strict=True))
     with pytest.raises(L.LearningError, match="strict"):
         auvctl.learn(sc, 1, method="gradient", strict=True)
+
+
+def test_a_law_from_an_installed_package_is_registered(monkeypatch, capsys):
+    """The entry-point group auvctl.learning_laws: a package's law is a registered name."""
+    from auvctl.learning import base
+
+    class EntryPoint:                       # what importlib.metadata gives for one entry
+        name, value = "halfserial", "pkg.laws:HalfSerial"
+
+        def load(self):
+            @dataclasses.dataclass(frozen=True)
+            class HalfSerial(L.SerialILC):
+                name = "halfserial"
+                summary = "the serial law at half the paper's gains"
+                gains: tuple = (0.2, 0.2, 0.15)
+            return HalfSerial
+
+    monkeypatch.setattr(base, "_entry_points", lambda: {"halfserial": EntryPoint()})
+    assert L.law_names()[-1] == "halfserial"
+    assert ("halfserial", "from pkg.laws:HalfSerial") in L.describe()
+    spec = auvctl.RunSpec(controller=("larc",), ilc_method="halfserial", ilc_cutoff=0.1)
+    law = spec.learning_law()
+    assert law.gains == (0.2, 0.2, 0.15) and law.cutoff_hz == 0.1

@@ -1,5 +1,5 @@
 """Design of the model-based learning filter: L = γ·Ĉ⁻¹ and Q chosen by the convergence
-certificate of :mod:`auvctl.frequency` (the same bound, the same verdict ``holds``)."""
+certificate of :mod:`auvctl.frequency` (the same certificate, the same verdict ``holds``)."""
 
 from __future__ import annotations
 
@@ -20,14 +20,14 @@ from .surrogate import belief_linearization, nominal_response
 __all__ = ["Design", "design"]
 
 
-@dataclass
+@dataclass(frozen=True)
 class Design:
     """A learning filter L (per axis, dynamic: γ·Ĉ⁻¹) and Q, with its certificate.
 
-    ``sup``: max over trims, beliefs of the uncertainty set and ω of |Q|·|1 − (L C)_ii| per
-    axis and σ̄(Q(I − L C)) coupled (:func:`auvctl.frequency.bounds`); ``holds`` when
-    sup ≤ 1 − margin. ``predicted``: the contraction of the first learning trial at ω0,
-    |1 − Q(ω0)·(L C)_ii(ω0)| per axis, for the scenario's own loop; ``asymptotic``:
+    ``certificate`` (:class:`auvctl.frequency.Certificate`): the bound |Q|·|1 − (L C)_ii| per
+    axis and σ̄(Q(I − L C)) coupled over trims, beliefs of the uncertainty set and ω; it holds
+    when sup < 1 − ``margin``. ``predicted``: the contraction of the first learning trial at
+    ω0, |1 − Q(ω0)·(L C)_ii(ω0)| per axis, for the scenario's own loop; ``asymptotic``:
     Q·|1 − (L C)_ii| per trial.
     """
 
@@ -37,20 +37,24 @@ class Design:
     cutoff_hz: float
     order: int
     margin: float
-    entries: list
+    certificate: freq.Certificate
     predicted: dict
     asymptotic: dict = field(default_factory=dict)
     candidates: list = field(default_factory=list)
     seconds: float = 0.0
 
     @property
+    def entries(self) -> list:
+        return self.certificate.entries
+
+    @property
     def sup(self) -> float:
-        return max(e["sup"] for e in self.entries)
+        return self.certificate.sup
 
     @property
     def holds(self) -> bool:
-        """The verdict: sup ≤ 1 − margin (the certificate's name for it)."""
-        return self.sup <= 1.0 - self.margin
+        """The certificate's verdict: sup < 1 − margin."""
+        return self.certificate.holds
 
     @property
     def certified(self) -> bool:
@@ -62,34 +66,30 @@ class Design:
         return ModelILC(gain=self.gain, cutoff_hz=self.cutoff_hz, order=self.order,
                         virtual=virtual)
 
+    def plot(self, kind: str = "bound", **kw):
+        """Draw the design's certificate (:meth:`auvctl.frequency.Certificate.plot`)."""
+        return self.certificate.plot(kind, **kw)
+
     def to_dict(self) -> dict:
         return {"scenario": self.scenario, "base": self.base, "L": f"{self.gain:g}·Ĉ⁻¹(jω)",
                 "gain": self.gain, "cutoff_hz": self.cutoff_hz, "order": self.order,
                 "margin": self.margin, "sup": self.sup, "holds": self.holds,
-                "entries": self.entries,
-                "predicted": self.predicted, "asymptotic": self.asymptotic,
-                "candidates": self.candidates, "seconds": self.seconds}
+                "entries": self.entries, "predicted": self.predicted,
+                "asymptotic": self.asymptotic, "candidates": self.candidates,
+                "seconds": self.seconds, "certificate": self.certificate.to_dict()}
 
     def format(self) -> str:
         lines = [f"Model-based ILC design — {self.scenario}, base {self.base}",
                  f"L(jω) = {self.gain:g}·Ĉ(jω)⁻¹ (3×3, belief loop linearised at the trims "
                  f"{', '.join(TRIMS)}, mean), within Q's band; 0 where Q < 1e-4",
-                 f"Q = Butterworth order {self.order}, cutoff {self.cutoff_hz:g} Hz, "
-                 f"forward-backward (|Q0|²)",
-                 f"{'trim':9s} {'axis':9s} {'sup':>7s} {'at ω rad/s':>11s} {'@0.3':>7s}  "
-                 "worst belief"]
-        for e in self.entries:
-            lines.append(f"{e['trim']:9s} {e['axis']:9s} {e['sup']:7.4f} {e['omega_peak']:11.4g}"
-                         f" {e['at_omega0']:7.4f}  {e['draw']}")
+                 self.certificate.format()]
         p = self.predicted
         lines.append("predicted contraction at 0.3 rad/s, trial 1 / trial 0: " + ", ".join(
             f"{a} {p[a]:.4f}" for a in PATH_AXES))
         if self.asymptotic:
             lines.append("  per trial once learned, Q·|1 − (LC)_ii|: " + ", ".join(
                 f"{a} {self.asymptotic[a]:.4f}" for a in PATH_AXES))
-        v = "HOLDS" if self.holds else "DOES NOT HOLD"
-        lines.append(f"certificate {v}: sup = {self.sup:.4f} (required ≤ {1 - self.margin:.2f}, "
-                     f"margin {self.margin:.2f}) ({self.seconds:.1f} s)")
+        lines.append(f"design ({len(self.candidates)} candidates) in {self.seconds:.1f} s")
         return "\n".join(lines)
 
 
@@ -97,8 +97,8 @@ def design(scenario: Scenario | None = None, base: str = "diarc", margin: float 
            gains=(0.5, 0.75, 1.0), cutoffs_hz=(0.1, 0.15), orders=(2,),
            n_random: int = 3, trims=TRIMS) -> Design:
     """Choose L = γ·Ĉ⁻¹ and Q (cutoff, order) minimising the predicted contraction at ω0
-    (the largest axis) subject to the certificate sup ≤ 1 − ``margin`` over the uncertainty
-    set (:func:`auvctl.frequency.responses`).
+    (the largest axis) subject to the certificate sup < 1 − ``margin`` over the uncertainty
+    set (:func:`auvctl.frequency.responses`, :func:`auvctl.frequency.certificate`).
 
     The predicted contraction is that of the first learning trial at the disturbance line,
     |ê_1|/|ê_0| = |1 − Q(ω0)·(L C)_ii(ω0)| (the trial recursion e_1 = Q(1 − L C)e_0 +
@@ -124,32 +124,23 @@ def design(scenario: Scenario | None = None, base: str = "diarc", margin: float 
             q = QFilter(fc, order).response(om / (2 * np.pi), sc.dt)
             for g in gains:
                 L = inverse_filter(Ch, g)
-                sup, ents = 0.0, []
-                for trim in trims:
-                    r = resp[(name, trim)]
-                    b = freq.bounds(r["C"], q, L)
-                    for a, axis in enumerate((*PATH_AXES, "coupled")):
-                        d, k = np.unravel_index(int(np.argmax(b[:, :, a])), b.shape[:2])
-                        ents.append({"trim": trim, "axis": axis, "sup": float(b[d, k, a]),
-                                     "omega_peak": float(om[k]), "draw": r["labels"][d],
-                                     "at_omega0": float(b[:, i0, a].max())})
-                        sup = max(sup, float(b[d, k, a]))
+                cert = freq.certificate(resp, L, fc, order, sc, learning_filter=f"{g:g}·Ĉ⁻¹(jω)",
+                                        required=1.0 - margin)
                 # prediction: the scenario's own loop (first draw = the scenario's belief)
                 Cs = resp[(name, "helix" if "helix" in trims else trims[0])]["C"][0, i0]
                 LC = np.diag(L[i0] @ Cs)
                 pred = np.abs(1 - q[i0] * LC)                 # trial 1 / trial 0 at ω0
                 asym = q[i0] * np.abs(1 - LC)                 # per trial, once learned
-                c = {"gain": g, "cutoff_hz": fc, "order": order, "sup": sup,
-                     "predicted_max": float(pred.max()), "entries": ents,
+                c = {"gain": g, "cutoff_hz": fc, "order": order, "sup": cert.sup,
+                     "predicted_max": float(pred.max()), "certificate": cert,
                      "predicted": dict(zip(PATH_AXES, pred.tolist(), strict=True)),
                      "asymptotic": dict(zip(PATH_AXES, asym.tolist(), strict=True))}
                 cands.append(c)
-                ok = sup <= 1 - margin
-                if ok and (best is None or c["predicted_max"] < best["predicted_max"]):
+                if cert.holds and (best is None or c["predicted_max"] < best["predicted_max"]):
                     best = c
     chosen = best or min(cands, key=lambda c: c["sup"])
     return Design(scenario=sc.name, base=name, gain=chosen["gain"], cutoff_hz=chosen["cutoff_hz"],
-                  order=chosen["order"], margin=margin, entries=chosen["entries"],
+                  order=chosen["order"], margin=margin, certificate=chosen["certificate"],
                   predicted=chosen["predicted"], asymptotic=chosen["asymptotic"],
-                  candidates=[{k: v for k, v in c.items() if k != "entries"} for c in cands],
+                  candidates=[{k: v for k, v in c.items() if k != "certificate"} for c in cands],
                   seconds=time.perf_counter() - t0)

@@ -189,8 +189,9 @@ def run_learning(scenario: Scenario, law: LearningLaw, base, iterations: int, *,
                  trial_scenario: Callable[[int], Scenario] | None = None,
                  noise: SensorNoise | None = None, name: str | None = None,
                  startup_time: float | None = None, log_every: int = 1,
-                 feedforward: bool = True) -> ILCResult:
-    """The trial loop (validated arguments; :func:`learn` is the public entry)."""
+                 feedforward: bool = True, offset: np.ndarray | None = None) -> ILCResult:
+    """The trial loop (validated arguments; :func:`learn` is the public entry). ``offset``
+    may bring the start-up blend of ``scenario`` already computed (a study that ran it)."""
     dt, n = scenario.dt, scenario.n_steps
     base_law = ctrl_mod.make(base)
     first = 0
@@ -212,7 +213,8 @@ def run_learning(scenario: Scenario, law: LearningLaw, base, iterations: int, *,
     update_s: list[float] = []
     total = int(iterations) + 1
     t_wall = time.perf_counter()
-    offset = None if startup_time is None else blend_input(scenario, startup_time)
+    if offset is None and startup_time is not None:
+        offset = blend_input(scenario, startup_time)
     learner = law.start(LearningContext(belief_scenario(scenario), base_law, path, offset))
 
     def result(Unext):
@@ -233,7 +235,8 @@ def run_learning(scenario: Scenario, law: LearningLaw, base, iterations: int, *,
             raise FieldError("trial_scenario", j, f"must return a Scenario with dt = {dt} "
                              f"and {n} samples")
         u_in = None if (j == 0 and init is None) else ilc_input(U, dt)
-        blend = None if startup_time is None else blend_input(sc, startup_time)
+        blend = (offset if sc is scenario else
+                 None if startup_time is None else blend_input(sc, startup_time))
         held = u_in if blend is None else blend if u_in is None else u_in + blend
         try:
             res = simulate(sc, base_law, ilc=held, strict=strict, iteration=first + j,

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 from typing import Sequence
 
 import numpy as np
@@ -48,10 +49,9 @@ class QFilter:
                              f"frequency 1/(2 dt) = {nyq:g} Hz at dt = {dt:g} s", owner)
 
     def sos(self, dt: float) -> np.ndarray:
-        """Second-order sections of the single-pass Q0 at sample time ``dt``."""
-        from scipy.signal import butter
+        """Second-order sections of the single-pass Q0 at sample time ``dt`` (a copy)."""
         self.validate_for(dt)
-        return butter(self.order, self.cutoff_hz, fs=1.0 / dt, output="sos")
+        return _butter_sos(self.order, self.cutoff_hz, float(dt)).copy()
 
     def apply(self, V: np.ndarray, dt: float) -> np.ndarray:
         """Q applied to the (n, k) signal ``V`` along time: Q0 forward and backward, with an
@@ -81,6 +81,12 @@ class WithQ:
     def validate_for(self, dt: float) -> None:
         """Raise :class:`FieldError` unless Q0 can be designed at sample time ``dt``."""
         self.q.validate_for(dt, type(self).__name__)
+
+
+@lru_cache(maxsize=64)
+def _butter_sos(order: int, cutoff_hz: float, dt: float) -> np.ndarray:
+    from scipy.signal import butter
+    return butter(order, cutoff_hz, fs=1.0 / dt, output="sos")
 
 
 def check_q(cutoff_hz, order, owner: str) -> tuple:
@@ -134,11 +140,21 @@ def ilc_input(U: np.ndarray, dt: float, cfg=None) -> np.ndarray:
     dt = check_number(dt, "dt", positive=True)
     out = np.zeros((U.shape[0], N_ILC))
     out[:, ILC_ETA] = U
-    if U.shape[0] >= 2:
-        Ud = np.gradient(U, dt, axis=0)
-        out[:, ILC_ETA_DOT] = Ud
-        out[:, ILC_ETA_DDOT] = np.gradient(Ud, dt, axis=0)
+    if U.shape[0] >= 2:              # written in place: np.gradient's arithmetic, bit for bit
+        _gradient_into(U, dt, out[:, ILC_ETA_DOT])
+        _gradient_into(out[:, ILC_ETA_DOT], dt, out[:, ILC_ETA_DDOT])
     return out
+
+
+def _gradient_into(f: np.ndarray, dt: float, out: np.ndarray) -> None:
+    """``out[:] = np.gradient(f, dt, axis=0)`` (edge_order 1) without the temporaries:
+    central differences inside, one-sided at the ends."""
+    if f.shape[0] == 2:
+        out[:] = (f[1] - f[0]) / dt
+        return
+    out[1:-1] = (f[2:] - f[:-2]) / (2.0 * dt)
+    out[0] = (f[1] - f[0]) / dt
+    out[-1] = (f[-1] - f[-2]) / dt
 
 
 def fft_grid(n: int, dt: float, pad: int) -> tuple[int, np.ndarray]:

@@ -141,14 +141,16 @@ class SerialILC(WithQ, LearningLaw):
 
 class _SerialLearner:
     def __init__(self, cfg: SerialILC, dt: float) -> None:
-        self.cfg, self.dt, self.info = cfg, dt, {}
+        self.cfg, self.dt, self.info, self._w = cfg, dt, {}, None
 
     def update(self, trial: Trial) -> np.ndarray:
-        return serial_update(trial.shift, trial.errors, trial.t, self.cfg, self.dt)
+        if self._w is None or self._w.shape[0] != len(trial.t):   # the taper: once a run
+            self._w = taper(trial.t, self.cfg.window)[:, None]
+        return serial_update(trial.shift, trial.errors, trial.t, self.cfg, self.dt, self._w)
 
 
 def serial_update(U: np.ndarray, errors: np.ndarray, t: np.ndarray, cfg: SerialILC,
-                  dt: float) -> np.ndarray:
+                  dt: float, w: np.ndarray | None = None) -> np.ndarray:
     """One step of the serial learning law, Eq. (4): U_{j+1} = w·Q[w·(U_j + L·E_j)].
 
     Parameters
@@ -163,6 +165,8 @@ def serial_update(U: np.ndarray, errors: np.ndarray, t: np.ndarray, cfg: SerialI
     cfg : SerialILC
     dt : float
         Sample time, s (Q0 is designed at fs = 1/dt).
+    w : (n, 1), optional
+        The taper of ``cfg.window`` at ``t`` when already computed.
 
     Returns
     -------
@@ -181,7 +185,10 @@ def serial_update(U: np.ndarray, errors: np.ndarray, t: np.ndarray, cfg: SerialI
     t = np.asarray(t, dtype=float).ravel()
     if t.shape != (U.shape[0],):
         raise FieldError("t", f"array of shape {t.shape}", f"must have shape ({U.shape[0]},)")
-    E = -errors[:, 0:3]                                         # Eq. (3): reference − output
-    w = taper(t, cfg.window)[:, None]
-    V = w * (U + np.asarray(cfg.gains)[None, :] * E)            # Eq. (4), inside Q
+    w = taper(t, cfg.window)[:, None] if w is None else w
+    # Eq. (4) inside Q: w·(U + L·E) with E = −errors (Eq. 3), in one pass over the (strided)
+    # errors: errors·(−L) = L·E exactly (negation is exact)
+    V = errors[:, 0:3] * -np.asarray(cfg.gains)[None, :]
+    V += U
+    V *= w
     return w * cfg.apply_q(V, dt)

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from typing import Sequence
 
+from ..columns import Column
 from ..errors import FieldError
 from ..paper import CASES, paper_tables
 from ._figure import _as_list
@@ -33,10 +34,11 @@ def paper_runs(results: Sequence, case: str | None) -> tuple:
     results = _as_list(results, "plots.paper_runs")
     table = paper_tables().get(CASES[case][2], {}) if case in CASES else {}
     larc_its = [k for k in (1, 2) if f"LARC-{k}" in table] or [1]
-    shown = [r for r in results if str(r.controller).lower() != "larc"
-             or int(r.iteration) in larc_its]
-    larc = [r for r in shown if str(r.controller).lower() == "larc"]
-    diarc = [r for r in shown if str(r.controller).lower() == "diarc"]
+    cols = [Column.of(r) for r in results]
+    shown = [r for r, c in zip(results, cols, strict=True)
+             if not c.learns or c.iteration in larc_its]
+    larc = [r for r in shown if Column.of(r).learns]
+    diarc = [r for r in shown if Column.of(r).key == "diarc"]
     pair = larc[:2] if len(larc) >= 2 else (larc + diarc)[:2]
     return shown, (pair or shown[:1])
 

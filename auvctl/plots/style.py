@@ -11,8 +11,8 @@ from ..columns import Column
 MAX_POINTS = 10_000        # samples drawn per line at most (every k-th; metrics use all)
 
 # Colours by controller name (fallback: the default cycle).
-COLOURS = {"larc": "tab:red", "diarc": "tab:blue", "ismc": "tab:green"}
-# LARC by learning trial: trial 0 (the base law alone), LARC-1, LARC-2, …
+COLOURS = {"diarc": "tab:blue", "ismc": "tab:green"}
+# A learning controller by trial: trial 0 (the base law alone), LARC-1, LARC-2, …
 LEARNING_COLOURS = ("tab:gray", "tab:red", "tab:purple", "tab:orange", "tab:brown")
 REFERENCE_STYLE = {"color": "black", "linestyle": "--", "linewidth": 1.2}
 
