@@ -436,6 +436,7 @@ def test_vehicle_values_checked_against_the_model(tmp_path, capsys):
 # ----------------------------------------------------------------- --model through the CLI
 
 
+@pytest.mark.slow
 def test_model_recorded_in_config_and_rerun_exactly(tmp_path, capsys):
     model = tmp_path / "lift.py"
     model.write_text(LIFT.read_text())

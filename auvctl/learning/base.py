@@ -34,6 +34,7 @@ import numpy as np
 
 from ..errors import FieldError
 from ..scenarios import Scenario
+from .filters import ilc_input
 
 __all__ = ["Trial", "LearningContext", "LearningLaw", "Learner", "LAWS", "ENTRY_POINT_GROUP",
            "law_names", "law_class", "make_law", "law_record", "load_law_file", "describe"]
@@ -93,7 +94,6 @@ class LearningContext:
     def held(self, U: np.ndarray) -> np.ndarray:
         """The (n, 9) held input of a trial with the learned shift ``U``: [U, U̇, Ü] plus the
         offset."""
-        from .filters import ilc_input
         h = ilc_input(U, self.dt)
         return h if self.offset is None else h + self.offset
 

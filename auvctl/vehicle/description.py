@@ -1,26 +1,9 @@
-"""Vehicle model descriptions: five equations of motion in named parameters, regressors derived.
+"""What a vehicle model is: its declarations, the derivation of θ_i and φ_i, the checks, bounds.
 
-A vehicle is a :class:`Vehicle` subclass in a Python file. It declares
-
-* ``parameters``: the physical parameters, each a :class:`Parameter` with a nominal value,
-  unit and deviation class;
-* ``lumped`` (optional): named expressions of the parameters, :class:`Lumped` (the paper's
-  θ2,1 = m33 − m11), which the equations may use as parameters of their own;
-* ``inertia``: each channel's inertia parameter Θ (a positive ``Parameter``);
-* ``forces(s, p)``: the five body-frame equations Θ·ν̇ = f(η, ν, θ) + τ + D, returning f per
-  channel (``surge``, ``sway``, ``heave``, ``pitch``, ``yaw``) as CasADi expressions of the
-  state ``s`` (``s.u``, ``s.theta``…) and the parameters ``p`` (``p.Xu``, ``p.m33_m11``…).
-
-Everything the laws need is derived here from ``forces``, by CasADi: the lumped parameters θ_i
-of each actuated channel (the parameters its f_i depends on, in declaration order, with Θ_i
-last, or the order the vehicle gives in ``theta``), the regressors
-φ_i = ∂/∂θ_i [f_i − Θ_i ν̇_d,i] (Eq. 19–20), and the checks that make them valid: each actuated
-channel is linear in θ_i with no parameter-free term, Θ_i does not appear in f_i, and no
-equation uses a symbol that is not a declared parameter. The paper's vehicle
-(:mod:`auvctl.vehicles.paper`) is one such file.
-
-The actuated channels are surge, pitch and yaw: the FFC-LOS kinematics law (Eq. 11) commands
-u_d, q_d and r_d, so a vehicle for auvctl's laws has those three actuated.
+A model file subclasses :class:`Vehicle` (the declarations are described in
+:mod:`auvctl.vehicle`); everything the laws need is derived from its ``forces`` by CasADi and
+checked here: θ_i and Θ_i of each actuated channel, the regressors φ_i (Eq. 19–20), linearity in
+θ_i, and the bounds of θ_i from the parameters' bounds.
 """
 
 from __future__ import annotations
@@ -28,20 +11,16 @@ from __future__ import annotations
 import difflib
 import hashlib
 import itertools
-import json
 import math
-import sys
-import traceback
-import types
 from dataclasses import dataclass
 from functools import cached_property
-from pathlib import Path
 from typing import Callable
 
 import casadi as ca
 import numpy as np
 
-from .errors import FieldError, check_choice
+from ..errors import FieldError
+from .expressions import _terms, _tex_ok, to_text
 
 STATE_NAMES = ("x", "y", "z", "theta", "psi", "u", "v", "w", "q", "r")
 NX = len(STATE_NAMES)
@@ -57,10 +36,6 @@ MAX_VERTICES = 4096          # 2^12: vertex enumeration of a lumped parameter's 
 RESERVED = frozenset({"vehicle", "to_vector", "from_vector", "to_dict", "replace", "scaled",
                       "nominal", "vector"})
 N_LINEARITY_POINTS = 8       # random (x, θ) points of the check f − φᵀθ ≡ 0
-MODEL_PREFIX = "_auvctl_model_"
-_MODULES = itertools.count()
-_LOADED: dict = {}           # (path, SHA-256) → Vehicle: a file is imported once per content
-_BUILTIN: dict = {}          # name → built-in Vehicle (auvctl.vehicles registers them)
 
 
 class ModelError(FieldError):
@@ -140,7 +115,7 @@ class _Undeclared(AttributeError):
 
 
 class Vehicle:
-    """Base class of a vehicle model; subclass it in a model file (see the module docstring).
+    """Base class of a vehicle model; subclass it in a model file (see :mod:`auvctl.vehicle`).
 
     Class attributes to set: ``name``, ``parameters``, ``inertia``, and optionally ``lumped``,
     ``theta`` (channel → ordered θ names), ``limits`` (τ1max, τ2max, τ3max), ``reference``.
@@ -158,6 +133,8 @@ class Vehicle:
     source: str | None = None        # set by load_vehicle: the file's path
     sha256: str | None = None        # and its SHA-256
     _code: bytes | None = None       # and its bytes (sent to Monte Carlo workers)
+    _pickled_as: tuple | None = None  # (callable, args) remaking it: set by load_vehicle and
+                                      # register_builtin (auvctl.vehicle.loading)
 
     def forces(self, s: State, p: Values) -> dict:
         """f of each channel (without τ and D) as CasADi expressions; override this."""
@@ -191,12 +168,11 @@ class Vehicle:
 
     def __reduce__(self):
         # a loaded model travels (to Monte Carlo workers, also on other hosts) as its file's
-        # bytes, re-derived on arrival; a built-in one by name
-        if self.source is not None and self._code is not None:
-            return (_from_pickle, (self.source, self._code))
-        for name, v in _BUILTIN.items():
-            if v is self:
-                return (_builtin, (name,))
+        # bytes, re-derived on arrival; a built-in one by name. Both are made by
+        # auvctl.vehicle.loading, which imports this module, so it records how to remake them
+        # in _pickled_as; any other vehicle is remade by its class
+        if self._pickled_as is not None:
+            return self._pickled_as
         return (type(self), ())
 
     def to_dict(self) -> dict:
@@ -592,229 +568,3 @@ class Vehicle:
             point = {n: (hi[n] if k else lo[n]) for n, k in zip(deps, corner, strict=True)}
             values.append(float(lp.expr(Values({**{n: lo[n] for n in self.names}, **point}))))
         return min(values), max(values)
-
-
-# ---------------------------------------------------------------------------- loading files
-
-
-def load_vehicle(path) -> Vehicle:
-    """Import a model file and return its vehicle, validated.
-
-    The file defines one :class:`Vehicle` subclass (or an instance named ``VEHICLE``). Every
-    failure is a :class:`ModelError` with one line: the file's line and exception when it does
-    not import, or what is wrong with the model.
-    """
-    shown = str(path)
-    file = Path(path).expanduser()
-    if not file.is_file():
-        raise ModelError(shown, "no such file (a Python file defining a Vehicle subclass)")
-    file = file.resolve()
-    try:
-        source = file.read_bytes()
-    except OSError as exc:
-        raise ModelError(shown, f"cannot be read: {exc.strerror}") from None
-    return _from_source(source, file, shown)
-
-
-def _from_source(source: bytes, file: Path, shown: str) -> Vehicle:
-    """The vehicle of a model file's bytes ``source`` (named ``file`` in messages)."""
-    sha = hashlib.sha256(source).hexdigest()
-    if (str(file), sha) in _LOADED:
-        return _LOADED[str(file), sha]
-    name = f"{MODEL_PREFIX}{next(_MODULES)}"
-    module = types.ModuleType(name)
-    module.__file__ = str(file)
-    sys.modules[name] = module      # classes of the file pickle and introspect by module
-    try:
-        exec(compile(source, str(file), "exec"), module.__dict__)
-    except (Exception, SystemExit) as exc:
-        raise ModelError(shown, f"importing it raised {type(exc).__name__} at line "
-                         f"{_line_in(exc, file)}: {' '.join(str(exc).split())}") from None
-    vehicle = _find_vehicle(module, shown)
-    vehicle.source = str(file)
-    vehicle.sha256 = sha
-    vehicle._code = source
-    try:
-        vehicle.validate()
-    except ModelError as exc:
-        raise ModelError(shown, exc.why) from None
-    except Exception as exc:        # user code inside forces() or a lumped expression
-        raise ModelError(shown, f"deriving the model raised {type(exc).__name__} at line "
-                         f"{_line_in(exc, file)}: {' '.join(str(exc).split())}") from None
-    _LOADED[str(file), sha] = vehicle
-    return vehicle
-
-
-def _from_pickle(path: str, code: bytes) -> Vehicle:
-    """A pickled model file: re-derived from the bytes it was loaded from (the file need not
-    exist where it is unpickled)."""
-    return _from_source(code, Path(path), path)
-
-
-def register_builtin(name: str, vehicle: Vehicle) -> Vehicle:
-    """Make ``vehicle`` a built-in (``--model NAME``), pickled by name."""
-    _BUILTIN[name] = vehicle.validate()
-    return vehicle
-
-
-def _builtin(name: str) -> Vehicle:
-    return _BUILTIN[name]
-
-
-def _line_in(exc: BaseException, file: Path) -> str:
-    if isinstance(exc, SyntaxError) and exc.lineno is not None:
-        return str(exc.lineno)
-    lines = [fr.lineno for fr in traceback.extract_tb(exc.__traceback__)
-             if Path(fr.filename).resolve() == file]
-    return str(lines[-1]) if lines else "?"
-
-
-def _find_vehicle(module, shown: str) -> Vehicle:
-    found = getattr(module, "VEHICLE", None)
-    if isinstance(found, Vehicle):
-        return found
-    classes = [v for v in vars(module).values() if isinstance(v, type) and issubclass(v, Vehicle)
-               and v is not Vehicle and v.__module__ == module.__name__]
-    if len(classes) != 1:
-        why = ("defines no Vehicle subclass" if not classes else
-               f"defines {len(classes)} Vehicle subclasses "
-               f"({', '.join(c.__name__ for c in classes)}); set VEHICLE = one of them()")
-        raise ModelError(shown, why)
-    try:
-        return classes[0]()
-    except Exception as exc:
-        raise ModelError(shown, f"{classes[0].__name__}() raised {type(exc).__name__}: "
-                         f"{exc}") from None
-
-
-# ------------------------------------------------------------------------- the derivation, shown
-
-FORMATS = ("text", "latex", "json")
-_TEX_NU = {"surge": "u", "pitch": "q", "yaw": "r"}
-_TEX_D = {"surge": "D_u", "pitch": "D_q", "yaw": "D_r"}
-
-
-def regressor_table(vehicle: Vehicle) -> dict:
-    """Per actuated channel: φ_i and θ_i as readable strings (``auvctl regressors --format
-    json``): ``{"surge": {"phi": [...], "theta": [...]}, "pitch": ..., "yaw": ...}``."""
-    return {c: {"phi": [to_text(e) for e in d["phi"]],
-                "theta": [vehicle.label(n) for n in d["theta"]]}
-            for c, d in vehicle.symbolic_regressors().items()}
-
-
-def describe(vehicle: Vehicle, fmt: str = "text") -> str:
-    """The derived regressors of ``vehicle`` as text, LaTeX (an ``align`` block to paste into
-    a paper) or JSON (:func:`regressor_table`)."""
-    check_choice(fmt, "format", FORMATS, "vehicle.describe")
-    sym = vehicle.symbolic_regressors()
-    if fmt == "json":
-        return json.dumps(regressor_table(vehicle), indent=2, ensure_ascii=False)
-    if fmt == "latex":
-        rows = []
-        for i, (c, d) in enumerate(sym.items(), start=1):
-            phi = " & ".join(to_text(e, tex=True) for e in d["phi"])
-            theta = " & ".join(vehicle.tex(n) for n in d["theta"])
-            inertia = vehicle.tex(d["theta"][-1])
-            if any(ch in inertia for ch in "+-"):       # (m - X_u̇) ė, not m - X_u̇ ė
-                inertia = f"({inertia})"
-            rows.append(rf"{inertia}\,\dot{{e}}_{i} &= \boldsymbol{{\phi}}_{i}^{{T}}"
-                        rf"\boldsymbol{{\theta}}_{i} + \tau_{i} + {_TEX_D[c]}, \qquad "
-                        rf"e_{i} = {_TEX_NU[c]} - {_TEX_NU[c]}_d \\")
-            rows.append(rf"\boldsymbol{{\phi}}_{i} &= \begin{{bmatrix}} {phi} "
-                        rf"\end{{bmatrix}}^{{T}} \\")
-            rows.append(rf"\boldsymbol{{\theta}}_{i} &= \begin{{bmatrix}} {theta} "
-                        rf"\end{{bmatrix}}^{{T}}" + (r" \\" if i < len(sym) else ""))
-        head = f"% regressors of vehicle {vehicle.name!r}, derived by auvctl (Eqs. 19-21)"
-        return "\n".join([head, r"\begin{align}", *rows, r"\end{align}"])
-    lines = [f"vehicle {vehicle.name!r}" + (f" ({vehicle.source})" if vehicle.source else "")
-             + ": Θ_i ė_i = φ_iᵀ θ_i + τ_i + D_i, e_i = ν_i − ν_d,i (Eq. 19)"]
-    for i, (c, d) in enumerate(sym.items(), start=1):
-        lines.append(f"{c} (τ{i}), Θ{i} = {vehicle.label(d['theta'][-1])}:")
-        width = max(len(vehicle.label(n)) for n in d["theta"])
-        for n, e in zip(d["theta"], d["phi"], strict=True):
-            lines.append(f"  θ = {vehicle.label(n):<{width}}   φ = {to_text(e)}")
-    return "\n".join(lines)
-
-
-# ----------------------------------------------------------------------- readable expressions
-
-_BINARY = {ca.OP_ADD: "+", ca.OP_SUB: "-", ca.OP_MUL: "*", ca.OP_DIV: "/"}
-_UNARY = {ca.OP_SIN: "sin", ca.OP_COS: "cos", ca.OP_TAN: "tan", ca.OP_EXP: "exp",
-          ca.OP_LOG: "log", ca.OP_SQRT: "sqrt", ca.OP_TANH: "tanh", ca.OP_ATAN: "atan"}
-_TEX_SYMBOLS = {"theta": r"\theta", "psi": r"\psi"}
-
-
-def _tex_ok(tex: str) -> bool:
-    depth = 0
-    for ch in tex:
-        depth += {"{": 1, "}": -1}.get(ch, 0)
-        if depth < 0:
-            return False
-    return depth == 0 and not any(ch in tex for ch in "&%#")
-
-
-def _terms(expr) -> list:
-    """The additive terms of a scalar SX expression (a − b gives a and −b)."""
-    op = expr.op() if not (expr.is_symbolic() or expr.is_constant()) else None
-    if op == ca.OP_ADD:
-        return _terms(expr.dep(0)) + _terms(expr.dep(1))
-    if op == ca.OP_SUB:
-        return _terms(expr.dep(0)) + [-t for t in _terms(expr.dep(1))]
-    if op == ca.OP_NEG:
-        return [-t for t in _terms(expr.dep(0))]
-    return [expr] if not (expr.is_constant() and float(expr) == 0) else []
-
-
-def to_text(expr, tex: bool = False) -> str:
-    """A scalar SX expression as plain text (``-u*|u|``) or LaTeX (``-u\\lvert u\\rvert``)."""
-    return _render(ca.SX(expr), tex, 0)
-
-
-def _render(e, tex: bool, parent: int) -> str:
-    # precedence: 1 sum, 2 product, 3 unary minus / atom
-    if e.is_symbolic():
-        name = e.name()
-        if tex:
-            if name.endswith("_d_dot"):
-                base = name[:-6]
-                return rf"\dot{{{_TEX_SYMBOLS.get(base, base)}}}_d"
-            return _TEX_SYMBOLS.get(name, name)
-        return name
-    if e.is_constant():
-        v = float(e)
-        s = f"{v:g}"
-        return f"({s})" if v < 0 and parent else s
-    op = e.op()
-    if op == ca.OP_NEG:
-        out = "-" + _render(e.dep(0), tex, 2)
-        return f"({out})" if parent >= 2 else out
-    if op in (ca.OP_ADD, ca.OP_SUB):
-        a, b = _render(e.dep(0), tex, 1), _render(e.dep(1), tex, 2 if op == ca.OP_SUB else 1)
-        out = f"{a} {_BINARY[op]} {b}"
-        return f"({out})" if parent >= 2 else out
-    if op == ca.OP_MUL:
-        a, b = _render(e.dep(0), tex, 2), _render(e.dep(1), tex, 2)
-        out = f"{a} {b}" if tex else f"{a}*{b}"
-        return f"({out})" if parent >= 3 else out
-    if op == ca.OP_DIV:
-        if tex:
-            a, b = _render(e.dep(0), tex, 0), _render(e.dep(1), tex, 0)
-            return rf"\frac{{{a}}}{{{b}}}"
-        a, b = _render(e.dep(0), tex, 2), _render(e.dep(1), tex, 3)
-        out = f"{a}/{b}"
-        return f"({out})" if parent >= 3 else out
-    if op == ca.OP_FABS:
-        inner = _render(e.dep(0), tex, 0)
-        return rf"\lvert {inner}\rvert" if tex else f"|{inner}|"
-    if op == ca.OP_SQ:
-        inner = _render(e.dep(0), tex, 3)
-        return f"{inner}^2"
-    if op in (ca.OP_POW, ca.OP_CONSTPOW):
-        a, b = _render(e.dep(0), tex, 3), _render(e.dep(1), tex, 3)
-        return f"{a}^{{{b}}}" if tex else f"{a}^{b}"
-    if op in _UNARY:
-        inner = _render(e.dep(0), tex, 0)
-        if tex:
-            return rf"\{_UNARY[op]}({inner})" if _UNARY[op] != "sqrt" else rf"\sqrt{{{inner}}}"
-        return f"{_UNARY[op]}({inner})"
-    return str(e)
