@@ -303,3 +303,14 @@ def test_ilc_input_rates_are_numpy_gradient_bit_for_bit(n):
     np.testing.assert_array_equal(out[:, 0:3], U)
     np.testing.assert_array_equal(out[:, 3:6], Ud)
     np.testing.assert_array_equal(out[:, 6:9], np.gradient(Ud, 0.01, axis=0))
+
+
+def test_results_to_xarray(learned):
+    ds = learned.to_xarray()
+    assert list(ds["trial"].values) == [0, 1, 2]
+    np.testing.assert_array_equal(ds["total_mae"].values, learned.totals)
+    np.testing.assert_array_equal(ds["errors"].sel(trial=1).values, learned.trials[1].errors)
+    np.testing.assert_array_equal(ds["ilc_input"].sel(trial=2).values, learned.inputs[2])
+    one = learned.trials[1].to_xarray()
+    np.testing.assert_array_equal(one["state"].values, learned.trials[1].state)
+    assert one.attrs["label"] == "DIARC-1" and one.attrs["total_mae"] == learned.totals[1]

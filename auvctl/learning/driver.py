@@ -158,14 +158,14 @@ class ILCResult:
         stack = lambda key: np.stack([np.asarray(getattr(r, key)) for r in self.trials])  # noqa: E731
         ds = xr.Dataset(
             {"errors": (("trial", "time", "error"), stack("errors")),
-             "state": (("trial", "time", "state"), stack("state")),
+             "state": (("trial", "time", "state_name"), stack("state")),
              "tau": (("trial", "time", "input"), stack("tau")),
              "ilc_input": (("trial", "time", "ilc"), np.stack(self.inputs)),
              "total_mae": (("trial",), np.asarray(self.totals, dtype=float)),
              "total_mse": (("trial",), np.asarray(self.totals_mse, dtype=float))},
             coords={"trial": its, "time": t,
                     "error": ["x_e", "y_e", "z_e", "theta_e", "psi_e"],
-                    "state": ["x", "y", "z", "theta", "psi", "u", "v", "w", "q", "r"],
+                    "state_name": ["x", "y", "z", "theta", "psi", "u", "v", "w", "q", "r"],
                     "input": ["tau1", "tau2", "tau3"],
                     "ilc": ["s", "h", "e", "s_dot", "h_dot", "e_dot", "s_ddot", "h_ddot",
                             "e_ddot"]},
