@@ -683,7 +683,7 @@ def run_trials(scenario, controller, iterations: int, gains, cutoff_hz, order,
     :func:`auvctl.learning.learn`."""
     kw = {} if window is None else {"window": tuple(window)}
     cfg = SerialILC(gains=tuple(gains), cutoff_hz=cutoff_hz, order=order, **kw)
-    out = learn(scenario, iterations - 1, base=controller, ilc=cfg)
+    out = learn(scenario, iterations - 1, base=controller, method=cfg)
     return list(out.trials), "auvctl.learning.learn"
 
 

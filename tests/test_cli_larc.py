@@ -42,7 +42,7 @@ def test_json_has_one_run_per_trial_and_learning_helps(capsys, tmp_path):
     assert code == 0, err
     resumed = json.loads(out)["runs"]
     sc = RunSpec(duration=150.0, dt=0.05).build().scenario
-    direct = learn(sc, 4, base="diarc", ilc=SerialILC())
+    direct = learn(sc, 4, base="diarc", method=SerialILC())
     assert resumed[0]["metrics"]["total_mae"] == pytest.approx(direct.totals[3], rel=1e-9)
     assert resumed[1]["metrics"]["total_mae"] == pytest.approx(direct.totals[4], rel=1e-9)
 

@@ -14,7 +14,7 @@ from auvctl import files
 from auvctl import montecarlo as mc
 from auvctl.cli import main
 from auvctl.cli.montecarlo import format_table
-from auvctl.ilc import learn
+from auvctl.learning import learn
 from auvctl.metrics import AXES
 from auvctl.scenarios import Scenario
 
