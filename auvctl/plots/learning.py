@@ -20,7 +20,8 @@ def _learning_title(result, base=None) -> str:
     else:
         name = getattr(sc, "label", "scenario")
     base = str(base or getattr(result, "base", "diarc")).upper()
-    return f"serial learning on {base}, {name}"
+    method = (getattr(result, "info", None) or {}).get("method", "serial")
+    return f"{method} learning on {base}, {name}"
 
 
 def _learning_rows(ilc_result, owner: str = "") -> list:
