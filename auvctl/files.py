@@ -51,6 +51,7 @@ from . import plots
 from ._version import __version__
 from .columns import Column
 from .compiled import cache_dir
+from .errors import FieldError
 from .metrics import AXES, Metrics
 from .model import STATE_NAMES
 from .paper import CASES, paper_table_key, paper_tables, paper_values
@@ -227,35 +228,35 @@ def load_config(path) -> dict:
     try:
         raw = path.read_bytes()
     except FileNotFoundError:
-        raise ValueError(f"config file {str(path)!r} does not exist") from None
+        raise FieldError("config", str(path), "does not exist") from None
     except OSError as exc:
-        raise ValueError(f"config file {str(path)!r} cannot be read: {exc.strerror}") from None
+        raise FieldError("config", str(path), f"cannot be read: {exc.strerror}") from None
     try:
         text = raw.decode("utf-8")
     except UnicodeDecodeError:
-        raise ValueError(f"config file {str(path)!r} is not UTF-8 text (expected the JSON "
+        raise FieldError("config", str(path), "is not UTF-8 text (expected the JSON "
                          "written by auvctl simulate --out)") from None
     try:
         cfg = json.loads(text)
     except (json.JSONDecodeError, RecursionError) as exc:
         detail = (f"line {exc.lineno} column {exc.colno}: {exc.msg}"
                   if isinstance(exc, json.JSONDecodeError) else "nested too deeply")
-        raise ValueError(f"config file {str(path)!r} is not valid JSON ({detail})") from None
+        raise FieldError("config", str(path), f"is not valid JSON ({detail})") from None
     if not isinstance(cfg, dict):
-        raise ValueError(f"config file {str(path)!r} must hold a JSON object, got "
+        raise FieldError("config", str(path), f"must hold a JSON object, got "
                          f"{type(cfg).__name__}")
     if cfg.get("format") != CONFIG_FORMAT:
-        raise ValueError(f"config file {str(path)!r} is not an auvctl run config (key "
+        raise FieldError("config", str(path), f"is not an auvctl run config (key "
                          f"'format' must be {CONFIG_FORMAT!r}, got {cfg.get('format')!r})")
     if cfg.get("version") not in READABLE_VERSIONS:
-        raise ValueError(f"config file {str(path)!r} has version {cfg.get('version')!r}; "
+        raise FieldError("config", str(path), f"has version {cfg.get('version')!r}; "
                          f"this auvctl reads versions {list(READABLE_VERSIONS)}")
     if "spec" not in cfg:
-        raise ValueError(f"config file {str(path)!r} is missing key 'spec'")
+        raise FieldError("config", str(path), "is missing key 'spec'")
     try:
         cfg["spec"] = RunSpec.from_dict(cfg["spec"])
     except (TypeError, ValueError) as exc:
-        raise ValueError(f"config file {str(path)!r}: {' '.join(str(exc).split())}") from None
+        raise FieldError("config", str(path), " ".join(str(exc).split())) from None
     return cfg
 
 
@@ -299,7 +300,7 @@ def save_run(out_dir, results: Sequence, config: dict, figures: bool = True,
     """
     results = list(results)
     if not results:
-        raise ValueError("save_run needs at least one result")
+        raise FieldError("results", [], "save_run needs at least one result", "save_run")
     scenario = results[0].scenario
     payloads: list[tuple[str, bytes]] = []       # every payload first: a failure writes nothing
     if figures:
@@ -525,12 +526,12 @@ def case_layout(results: Sequence, config: dict | None = None, reference=None) -
     """The :class:`Layout` of one case's runs (see :func:`case_dataset`)."""
     results = list(results)
     if not results:
-        raise ValueError("case_dataset needs at least one result")
+        raise FieldError("results", [], "needs at least one result", "case_dataset")
     t = np.asarray(results[0].t)
     for r in results:
         if len(r.t) != len(t) or not np.array_equal(r.t, t):
-            raise ValueError("case_dataset: every result must be stored at the same times "
-                             f"({r.controller} iteration {r.iteration} differs)")
+            raise FieldError("results", f"{r.controller} iteration {r.iteration}",
+                             "every result must be stored at the same times", "case_dataset")
     scenario = results[0].scenario
     ctrl = list(dict.fromkeys(r.controller for r in results))
     its = sorted({int(r.iteration) for r in results})
@@ -643,7 +644,7 @@ def read_dataset(path):
 
     path = Path(path)
     if not path.is_file():
-        raise ValueError(f"{str(path)!r} does not exist")
+        raise FieldError("path", str(path), "does not exist", "read_dataset")
     with xr.open_dataset(path, engine="netcdf4") as ds:
         return ds.load()
 

@@ -92,7 +92,7 @@ def _design(gains, cutoff_hz, order) -> tuple:
     cutoff_hz = d["cutoff_hz"] if cutoff_hz is None else float(cutoff_hz)
     order = d["order"] if order is None else int(order)
     if len(gains) != 3:
-        raise ValueError(f"gains needs 3 values (along, cross, vertical), got {gains!r}")
+        raise FieldError("gains", gains, "needs 3 values (along, cross, vertical)", "certify")
     return gains, cutoff_hz, order
 
 
@@ -133,7 +133,7 @@ def trim_trajectory(name: str, duration: float = TRIM_DURATION, speed: float = 1
         def func(t):
             return radius * ca.sin(c * t), -radius * ca.cos(c * t) + radius, 0.1 * t + 5
     else:
-        raise ValueError(f"trim must be one of {TRIMS}, got {name!r}")
+        raise FieldError("trim", name, f"allowed: {', '.join(TRIMS)}", "trim_trajectory")
     return reference.Trajectory(func, duration, name=f"trim-{name}")
 
 
@@ -348,7 +348,7 @@ def linearize(trim: str = "helix", controller="ismc", scenario: Scenario | None 
         estimates and covariances in their disturbed regime).
     """
     if operating not in ("trim", "disturbed"):
-        raise ValueError(f"operating must be 'trim' or 'disturbed', got {operating!r}")
+        raise FieldError("operating", operating, "allowed: trim, disturbed", "linearize")
     base = scenario or _default_scenario()
     law = ctrl_mod.make(controller)
     n_avg = int(AVG_SPAN / (AVG_EVERY * base.dt)) if operating == "disturbed" else 0
@@ -670,7 +670,8 @@ def phasor(t, errors, omega0: float = OMEGA_DIST, t0: float = PHASOR_T0) -> np.n
     period = 2 * np.pi / 0.1
     n_per = int((t[-1] - t0) // period)
     if n_per < 1:
-        raise ValueError("the trial is too short for the phasor window")
+        raise FieldError("t", f"{t[-1]:g} s", "too short for the phasor window (at least one "
+                         f"period of 2π/0.1 s after {t0:g} s)", "phasor")
     m = (t >= t0) & (t < t0 + n_per * period)
     e = np.asarray(errors)[m]
     ph = np.exp(-1j * omega0 * t[m])[:, None]

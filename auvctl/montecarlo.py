@@ -615,7 +615,7 @@ def run_montecarlo(base: Scenario, controllers=("ismc", "diarc", *LEARNING), run
         Identical for any ``workers`` or scheduler given the same arguments on one machine.
     """
     if not isinstance(base, Scenario):
-        raise ValueError(f"base must be a Scenario, got {type(base).__name__}")
+        raise FieldError("base", type(base).__name__, "must be a Scenario", "run_montecarlo")
     if isinstance(controllers, str):
         controllers = tuple(c.strip() for c in controllers.split(","))
     if not controllers:

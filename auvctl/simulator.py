@@ -29,6 +29,7 @@ from . import controllers as ctrl_mod
 from .caches import Cache
 from .compiled import BufferedFunction, compile_loop, cse_function
 from .controllers.base import LawContext
+from .errors import FieldError
 from .guidance import kinematics_law
 from .metrics import T_START, Metrics, RunningMetrics
 from .params import ParamSymbols, lumped
@@ -151,7 +152,7 @@ def decimate(result: SimResult, every: int) -> SimResult:
     ``info["log_every"]`` multiplies. The arrays are copies, so the full-rate ones can be freed.
     """
     if isinstance(every, bool) or not isinstance(every, (int, np.integer)) or every < 1:
-        raise ValueError(f"every must be a positive integer, got {every!r}")
+        raise FieldError("every", every, "must be a positive integer", "decimate")
     info = dict(result.info)
     if every == 1:
         return result
@@ -216,7 +217,7 @@ def build_step(scenario: Scenario, law, plant: str = "true") -> ca.Function:
     controller side is the same expression either way.
     """
     if plant not in ("true", "belief"):
-        raise ValueError(f"plant: {plant!r}: allowed: true, belief")
+        raise FieldError("plant", plant, "allowed: true, belief", "build_step")
     vehicle = scenario.vehicle
     law = law.for_vehicle(vehicle)
     nc = law.state_size()
@@ -344,7 +345,7 @@ class Loop:
         if deprecated:
             raise TypeError(f"Loop() got unexpected keyword(s) {sorted(deprecated)}")
         if path not in PATHS:
-            raise ValueError(f"Loop path must be one of {PATHS}, got {path!r}")
+            raise FieldError("path", path, f"allowed: {', '.join(PATHS)}", "Loop")
         self.law = law.for_vehicle(scenario.vehicle)    # sized for the vehicle's θ_i
         self._dt = scenario.dt
         t0 = time.perf_counter()
@@ -421,15 +422,15 @@ class Loop:
         """
         if isinstance(log_every, bool) or not isinstance(log_every, (int, np.integer)) \
                 or log_every < 1:
-            raise ValueError(f"log_every must be a positive integer, got {log_every!r}")
+            raise FieldError("log_every", log_every, "must be a positive integer", "Loop.run")
         every = int(log_every)
         n = scenario.n_steps
         dt = scenario.dt
         if ilc is not None:
             ilc = np.ascontiguousarray(ilc, dtype=float)
             if ilc.shape != (n, self.n_in):
-                raise ValueError(f"ilc input must have shape ({n}, {self.n_in}), got "
-                                 f"{ilc.shape}")
+                raise FieldError("ilc", f"array of shape {ilc.shape}",
+                                 f"must have shape ({n}, {self.n_in})", "Loop.run")
         world = np.ascontiguousarray(world_vector(scenario), dtype=float)
         z = carried_state(scenario, self.law)
         n_log = self.step.size1_out(1)
@@ -642,9 +643,9 @@ def simulate(scenario: Scenario, controller="ismc", ilc: np.ndarray | None = Non
     SimResult
     """
     if path not in PATHS:
-        raise ValueError(f"path must be one of {PATHS}, got {path!r}")
+        raise FieldError("sim_path", path, f"allowed: {', '.join(PATHS)}", "simulate")
     if not isinstance(scenario, Scenario):
-        raise ValueError(f"scenario must be a Scenario, got {type(scenario).__name__}")
+        raise FieldError("scenario", type(scenario).__name__, "must be a Scenario", "simulate")
     n = scenario.n_steps
     notes = []
     if log_every is None:
@@ -656,7 +657,8 @@ def simulate(scenario: Scenario, controller="ismc", ilc: np.ndarray | None = Non
                          "sample")
     elif isinstance(log_every, bool) or not isinstance(log_every, (int, np.integer)) \
             or log_every < 1:
-        raise ValueError(f"log_every must be a positive integer or None, got {log_every!r}")
+        raise FieldError("log_every", log_every, "must be a positive integer or None",
+                         "simulate")
     law = ctrl_mod.make(controller)
     t0 = time.perf_counter()
     loop = loop_for(scenario, law, path)

@@ -91,7 +91,7 @@ def test_result_shapes_and_time_grid():
 
 def test_ilc_input_shape_is_checked():
     sc = short(duration=1.0)
-    with pytest.raises(ValueError, match="ilc input must have shape"):
+    with pytest.raises(ValueError, match=r"ilc: .*must have shape"):
         simulate(sc, "ismc", ilc=np.zeros((5, 9)))
 
 
@@ -203,7 +203,7 @@ def test_nan_stop_checks_every_sample_when_decimated(t_bad, when):
 
 @pytest.mark.parametrize("bad", [0, -3, 1.5, True, "2"])
 def test_log_every_is_checked(bad):
-    with pytest.raises(ValueError, match="log_every must be a positive integer"):
+    with pytest.raises(ValueError, match=r"log_every: .*must be a positive integer"):
         simulate(short(duration=1.0), "ismc", log_every=bad)
 
 

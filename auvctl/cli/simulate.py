@@ -63,8 +63,8 @@ def _spec(args):
                          "added)")
     try:
         cfg = files.load_config(args.config)
-    except ValueError as exc:
-        raise FieldError("config", args.config, one_line(exc)) from None
+    except FieldError as exc:          # the file's own complaint, on --config
+        raise FieldError("config", args.config, exc.why) from None
     spec = cfg["spec"]
     if hasattr(args, "sim_path"):
         spec = spec.replace(sim_path=args.sim_path)
