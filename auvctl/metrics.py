@@ -34,7 +34,11 @@ class Metrics:
 def wrap_deg(a):
     """Wrap angles in degrees to (−180, 180]."""
     a = np.asarray(a, dtype=float)
-    w = np.mod(a + 180.0, 360.0) - 180.0
+    x = a + 180.0
+    # fmod is exact, so mod(x, 360) = x for 0 ≤ x < 360: the usual case skips the mod, with
+    # the same result bit for bit (NaN fails both tests and takes the mod)
+    inside = x.size > 0 and x.min() >= 0.0 and x.max() < 360.0
+    w = (x if inside else np.mod(x, 360.0)) - 180.0
     return np.where(w == -180.0, 180.0, w)
 
 
