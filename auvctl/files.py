@@ -165,6 +165,7 @@ def run_summary(result) -> dict:
         "controller": result.controller,
         "iteration": int(result.iteration),
         "base": Column.of(result).base,
+        "method": Column.of(result).method,
         "label": Column.of(result).label,
         "case": scenario.name,
         "metrics": result.metrics.to_dict() if result.metrics is not None else None,

@@ -47,9 +47,10 @@ from .caches import Cache
 from .compiled import cse_function
 from .conventions import OMEGA_DIST, TRIMS
 from .conventions import PATH_AXES as AXES
-from .errors import FieldError
+from .errors import FieldError, check_sequence
 from .guidance import rotation_F
 from .learning.driver import learn
+from .learning.filters import check_q
 from .learning.serial import SerialILC
 from .params import AUVParams, Deviation, make_belief
 from .reference import path_angles
@@ -87,13 +88,15 @@ def design_defaults() -> dict:
 
 
 def _design(gains, cutoff_hz, order) -> tuple:
+    """The serial design to certify, the law's defaults where None, checked as the law
+    checks them (gains > 0 may exceed 1 here: a certificate may show a design fail)."""
     d = design_defaults()
-    gains = d["gains"] if gains is None else tuple(float(g) for g in gains)
-    cutoff_hz = d["cutoff_hz"] if cutoff_hz is None else float(cutoff_hz)
-    order = d["order"] if order is None else int(order)
-    if len(gains) != 3:
-        raise FieldError("gains", gains, "needs 3 values (along, cross, vertical)", "certify")
-    return gains, cutoff_hz, order
+    gains = d["gains"] if gains is None else check_sequence(
+        gains, "gains", 3, "certify", what="learning gains (along, cross, vertical)",
+        positive=True)
+    cutoff_hz, order = check_q(d["cutoff_hz"] if cutoff_hz is None else cutoff_hz,
+                               d["order"] if order is None else order, "certify")
+    return tuple(gains), cutoff_hz, order
 
 
 def q_sos(cutoff_hz: float, order: int, dt: float) -> np.ndarray:

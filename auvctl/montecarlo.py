@@ -403,8 +403,9 @@ class MonteCarloResult:
     @property
     def columns(self) -> tuple:
         """The columns as :class:`auvctl.columns.Column` (label, key, learning base)."""
-        base = (self.info.get("learning") or {}).get("base")
-        return tuple(Column.parse(c, tuple(LEARNING), base) for c in self.controllers)
+        lrn = self.info.get("learning") or {}
+        return tuple(Column.parse(c, tuple(LEARNING), lrn.get("base"), lrn.get("method"))
+                     for c in self.controllers)
 
     def plot(self, kind: str = "box", **kw):
         """Draw the study (:func:`auvctl.plots.montecarlo_box`; ``kind`` "box")."""
@@ -496,7 +497,7 @@ class MonteCarloResult:
                 col = next(k for k in self.columns if k.key == c)
                 flag = self._diverged_flag(c, i)
                 out.append({"controller": col.controller, "iteration": col.iteration,
-                            "base": col.base, "label": col.label,
+                            "base": col.base, "method": col.method, "label": col.label,
                             "sample": d["sample"],
                             "case": f"{self.scenario.name}-mc{d['sample']}",
                             "metrics": metrics,
@@ -507,6 +508,12 @@ class MonteCarloResult:
                             "startup_blend": (self.startup_blend[i] if self.startup_blend
                                               else None)})
         return out
+
+
+def _paper_learning(info: dict) -> bool:
+    """The study's learning is the paper's LARC (serial law on DIARC), or there is none."""
+    lrn = info.get("learning") or {}
+    return not lrn or Column("x", 1, lrn.get("base"), lrn.get("method")).paper_like
 
 
 def _ordering(tm: dict) -> dict:
@@ -554,7 +561,8 @@ def _assemble(base, controllers, runs, seed, records, info) -> MonteCarloResult:
                             scenario=base, draws=tuple(r["draws"] for r in records),
                             total_mae=tm, total_mse=ts, mae=mae, mse=mse, violations=viol,
                             failures=failures, summary=summary, wins=wins, max_error=max_err,
-                            diverged=diverged, ordering=_ordering(tm),
+                            diverged=diverged,
+                            ordering=_ordering(tm) if _paper_learning(info) else {},
                             startup_blend=tuple(r["startup_blend"] for r in records),
                             info=info)
 
@@ -649,7 +657,8 @@ def run_montecarlo(base: Scenario, controllers=("ismc", "diarc", *LEARNING), run
         cfg.validate_for(base.dt)
         base_law = ctrl_mod.make(larc_base.lower() if isinstance(larc_base, str) else larc_base)
         reuse = next((n for n, law_ in laws if _same_law(law_, base_law)), None)
-        cols = [Column(learning[0], k, base_law.name) for k in range(1, iterations + 1)]
+        cols = [Column(learning[0], k, base_law.name, cfg.name or type(cfg).__name__)
+                for k in range(1, iterations + 1)]
         lrn = {"name": learning[0], "law": cfg, "base": base_law, "iterations": iterations,
                "reuse": reuse, "columns": cols}
     if (base.n_steps - 1) * base.dt < T_START:

@@ -68,9 +68,9 @@ def paper_values(table_key: str | None, column, iteration: int = 0) -> dict | No
     """The paper's column for a run's :class:`~auvctl.columns.Column` in ``table_key``, or
     None (a controller name and ``iteration`` are read as a Column, learning on DIARC).
 
-    Trial k of learning on DIARC (the paper's LARC) maps to "LARC-k" where the table has such
-    columns (Table 4), else to "LARC" for k = 1; trial 0 is the plain base law and has no LARC
-    column; learning on another base law has no paper column.
+    Trial k of the serial law on DIARC (the paper's LARC) maps to "LARC-k" where the table has
+    such columns (Table 4), else to "LARC" for k = 1; trial 0 is the plain base law and has no
+    LARC column; learning on another base law or with another law has no paper column.
     """
     if table_key is None:
         return None
@@ -78,7 +78,7 @@ def paper_values(table_key: str | None, column, iteration: int = 0) -> dict | No
         column, iteration, PAPER_BASE if str(column).lower() in LEARNING else None)
     table = paper_tables().get(table_key, {})
     if col.learns:
-        if col.iteration == 0 or col.base != PAPER_BASE:
+        if col.iteration == 0 or not col.paper_like:
             return None
         return table.get(f"LARC-{col.iteration}") or (
             table.get("LARC") if col.iteration == 1 else None)

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import textwrap
 
-from .columns import PAPER_BASE, Column
+from .columns import Column
 from .paper import CASES, paper_table_key, paper_tables
 from .plots import case_title
 
@@ -150,7 +150,7 @@ def _our_column(results, col: str):
     want = Column.parse(col.lower() if col != "LARC" else f"{col.lower()}-1")
     for r in results:
         got = Column.of(r)
-        if got.key == want.key and (not got.learns or got.base == PAPER_BASE):
+        if got.key == want.key and got.paper_like:
             return r
     return None
 

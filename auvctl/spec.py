@@ -83,8 +83,8 @@ FIELD_DOC = {
                   "FUNC(t) -> (x_d, y_d, z_d) in CasADi operations (m, z down)",
     "disturbance": "none, the paper's 1 (Eq. 34) or 2 (Eq. 35), or FILE.py:FUNC with "
                    "FUNC(t, nu, params) -> (Du, Dv, Dw, Dq, Dr)",
-    "controller": "comma-separated controllers: diarc, ismc, larc (serial ILC on --base over "
-                  "--iterations learning trials)",
+    "controller": "comma-separated controllers: diarc, ismc, larc (the learning law of "
+                  "--ilc-method on --base over --iterations learning trials)",
     "duration": "length of the run, s",
     "dt": "sample time, s (at most 0.1)",
     "deviation": "controller's parameter belief: paper (true x (1 - delta)), none (exact), "

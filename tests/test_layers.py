@@ -38,12 +38,22 @@ def test_an_upward_import_breaks_it(tmp_path):
     assert "auvctl.params is not allowed to import auvctl.plots" in p.stdout
 
 
+def _ancestors(name: str) -> list:
+    parts = name.split(".")
+    return [".".join(parts[:k]) for k in range(1, len(parts))]
+
+
 def _cycles(graph, modules) -> list:
-    """Strongly connected components of more than one module (Tarjan), the edges of a module
-    to its own parent packages left out."""
+    """Strongly connected components of more than one module (Tarjan). Importing a.b.c runs
+    the ``__init__`` of a and a.b too, so those count as imported; a module's own parent
+    packages are left out (importing them is how Python imports any submodule)."""
     def deps(m):
-        return {d for d in graph.find_modules_directly_imported_by(m)
-                if d in modules and not m.startswith(d + ".")}
+        out = set()
+        for d in graph.find_modules_directly_imported_by(m):
+            for x in (*_ancestors(d), d):
+                if x in modules and not m.startswith(x + "."):
+                    out.add(x)
+        return out
     index, low, stack, on, out, counter = {}, {}, [], set(), [], [0]
 
     def visit(v):
@@ -84,10 +94,15 @@ def test_no_import_circle_function_level_imports_included():
 
 
 def test_the_cycle_finder_finds_a_circle():
-    """The finder is not vacuous: a two-module circle is found."""
+    """The finder is not vacuous: a two-module circle is found, and so is one through a
+    package's ``__init__`` (f imports p.low, which runs p, which imports p.high, which
+    imports f)."""
     class Graph:
-        edges = {"a": {"b"}, "b": {"a"}, "c": {"a"}}
+        def __init__(self, edges):
+            self.edges = edges
 
         def find_modules_directly_imported_by(self, m):
             return self.edges.get(m, set())
-    assert _cycles(Graph(), {"a", "b", "c"}) == [["a", "b"]]
+    assert _cycles(Graph({"a": {"b"}, "b": {"a"}, "c": {"a"}}), {"a", "b", "c"}) == [["a", "b"]]
+    through_init = {"f": {"p.low"}, "p": {"p.high", "p.low"}, "p.high": {"f"}}
+    assert _cycles(Graph(through_init), {"f", "p", "p.low", "p.high"}) == [["f", "p", "p.high"]]

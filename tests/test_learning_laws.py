@@ -269,3 +269,59 @@ def test_a_law_from_an_installed_package_is_registered(monkeypatch, capsys):
     spec = auvctl.RunSpec(controller=("larc",), ilc_method="halfserial", ilc_cutoff=0.1)
     law = spec.learning_law()
     assert law.gains == (0.2, 0.2, 0.15) and law.cutoff_hz == 0.1
+
+
+# ------------------------------------------------------------------ review mends
+
+def test_the_model_law_runs_on_a_trial_shorter_than_the_metrics_window():
+    r = auvctl.learn(auvctl.RunSpec(duration=30.0, dt=0.05), method="model", virtual=2)
+    assert len(r.trials) == 2 and len(r.info["notes"]["replay_error"]) == 2
+
+
+@pytest.mark.parametrize("method", ["robust", "gradient"])
+def test_resuming_keeps_the_shift_for_every_law(sc, method):
+    short = sc.replace(duration=150.0)
+    first = auvctl.learn(short, 1, method=method)
+    again = auvctl.learn(short, 1, method=method, init=first)
+    assert again.trials[0].iteration == 2
+    # trial 2 runs the shift learned after trial 1; the resumed law does not drop it
+    np.testing.assert_array_equal(again.inputs[0][:, 0:3], first.feedforward)
+    if method == "robust":                  # one trial of its own: keeps what it was given
+        np.testing.assert_array_equal(again.inputs[1][:, 0:3], first.feedforward)
+    else:                                   # the fit of the given shift on its B-splines
+        assert again.info["notes"]["init_fit_error"] < 1e-3
+        assert again.totals[1] < again.totals[0] * 1.2
+
+
+def test_options_go_on_top_of_the_spec_law():
+    spec = auvctl.RunSpec(duration=120.0, controller=("larc",), ilc_method="model",
+                          ilc_cutoff=0.1)
+    r = auvctl.learn(spec, virtual=0, feedforward=False)
+    assert r.config == L.ModelILC(cutoff_hz=0.1, virtual=0)
+    r2 = auvctl.learn(spec, method="model", feedforward=False, virtual=0)
+    assert r2.config.cutoff_hz == 0.1
+    assert auvctl.learn(spec, method="serial", feedforward=False).config == L.SerialILC()
+    with pytest.raises(FieldError, match="noise"):
+        auvctl.learn(spec, seed=3)
+
+
+def test_a_run_of_another_law_is_labelled_and_has_no_paper_column():
+    from auvctl.columns import Column
+    from auvctl.paper import paper_values
+    sc = auvctl.Scenario.paper("helical", disturbance=1).replace(duration=0.5)
+    r = auvctl.learn(sc, 1, method="robust", name="larc", feedforward=False)
+    col = Column.of(r.trials[1])
+    assert col.method == "robust" and col.label == "LARC-1 (robust)" and not col.paper_like
+    assert paper_values("table3", col) is None
+    assert paper_values("table3", Column("larc", 1, "diarc", "serial"))["total_mae"] > 0
+    assert Column("larc", 1, "ismc", "model").label == "LARC-1 (ISMC, model)"
+
+
+@pytest.mark.parametrize("kw, field", [({"gains": "abc"}, "gains"), ({"cutoff_hz": "x"},
+                                       "cutoff_hz"), ({"order": 1.5}, "order"),
+                                      ({"gains": (0.4, 0.4)}, "gains")])
+def test_certify_checks_its_design(kw, field):
+    from auvctl.frequency import certify
+    with pytest.raises(FieldError) as e:
+        certify(**kw)
+    assert e.value.field == field

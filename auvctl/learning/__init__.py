@@ -11,7 +11,14 @@
   (model-based with virtual trials), :mod:`~.robust` (what repeats), :mod:`~.gradient`
   (adjoint of the belief trial map); :mod:`~.surrogate` (the belief model they use) and
   :mod:`~.design` (the model-based filter chosen by the certificate).
+
+The modules above :mod:`auvctl.frequency` in the layers (surrogate, model, robust, gradient,
+design) are imported when one of their names is first asked for, so that importing the
+driver — as :mod:`auvctl.frequency` does — never runs them: no import circle through this
+package's ``__init__``.
 """
+
+import importlib as _importlib
 
 from .base import (
     ENTRY_POINT_GROUP,
@@ -25,7 +32,6 @@ from .base import (
     law_record,
     make_law,
 )
-from .design import Design, design
 from .driver import (
     ILCResult,
     LearningError,
@@ -36,11 +42,25 @@ from .driver import (
     random_phases,
 )
 from .filters import QFilter, ilc_input, taper
-from .gradient import GradientILC
-from .model import ModelILC
-from .robust import RobustILC
 from .serial import SerialILC, serial_update
-from .surrogate import Surrogate, estimate_disturbance
+
+# name -> submodule, imported on first use (the laws that use the belief model)
+_LAZY = {"Surrogate": "surrogate", "estimate_disturbance": "surrogate", "ModelILC": "model",
+         "RobustILC": "robust", "GradientILC": "gradient", "Design": "design",
+         "design": "design"}
+
+
+def __getattr__(name):
+    if name in _LAZY:
+        value = getattr(_importlib.import_module(f".{_LAZY[name]}", __name__), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_LAZY))
+
 
 __all__ = ["Trial", "LearningContext", "LearningLaw", "LAWS", "ENTRY_POINT_GROUP", "law_names",
            "law_class", "law_record", "make_law", "describe", "QFilter", "ilc_input", "taper",

@@ -24,11 +24,15 @@ from ..metrics import AXES
 from ..scenarios import Scenario
 from ..simulator import N_ILC, SimResult, SimulationError, decimate, simulate
 from ..startup import blend_info, blend_input
-from .base import LearningContext, LearningLaw, Trial, make_law
+from .base import LearningContext, LearningLaw, Trial, law_class, make_law
 from .filters import check_shift, ilc_input
 
 __all__ = ["learn", "run_learning", "ILCResult", "LearningError", "SensorNoise",
            "belief_scenario", "phase_jitter", "random_phases"]
+
+
+def _fields(law) -> dict:
+    return {f.name: getattr(law, f.name) for f in dataclasses.fields(law)}
 
 
 def belief_scenario(scenario: Scenario) -> Scenario:
@@ -290,7 +294,9 @@ def learn(spec_or_scenario, iterations: int | None = None, base=None, method=Non
         The law learned on (default ``"diarc"``: LARC), or the spec's.
     method : str, LearningLaw or class, optional
         A registered law's name (:func:`auvctl.learning.law_names`: ``"serial"``, the
-        paper's, by default), ``"FILE.py:Class"``, a law class, or a configured law.
+        paper's, by default), ``"FILE.py:Class"``, a law class, or a configured law. With a
+        RunSpec, the spec's law (with its ``ilc_*`` options) unless another law is named;
+        ``**options`` then go on top of the spec's.
     init : (n, 3) array or ILCResult, optional
         Shift for trial 0 (resume). An ILCResult resumes from its ``feedforward`` and
         continues its iteration numbers.
@@ -348,8 +354,12 @@ def learn(spec_or_scenario, iterations: int | None = None, base=None, method=Non
         run = spec_or_scenario.build()               # a RunSpec: its settings, then ours
         scenario = run.scenario
         kw = run.learning_arguments()
-        if method is not None or options:            # another law: the spec's options go
-            kw.pop("method")
+        spec_law = kw.pop("method")
+        same = method is None or (not isinstance(method, LearningLaw)
+                                  and law_class(method) is type(spec_law))
+        if same:                 # the spec's law, with its options and these on top
+            method = type(spec_law).from_options(**{**_fields(spec_law), **options})
+            options = {}
     else:
         raise FieldError("spec_or_scenario", type(spec_or_scenario).__name__,
                          "must be a RunSpec or a Scenario", "learn")
@@ -359,6 +369,8 @@ def learn(spec_or_scenario, iterations: int | None = None, base=None, method=Non
     kw = {k: v for k, v in {**kw, **{k: v for k, v in given.items() if v is not None}}.items()
           if v is not None}
     law = make_law(kw.get("method", "serial"), **options)
+    if seed is not None and noise is None:
+        raise FieldError("seed", seed, "seeds the sensor noise; give noise= too", "learn")
     iterations = check_int(kw.get("iterations", 1), "iterations", "learn", minimum=0)
     log_every = check_int(kw.get("log_every", 1), "log_every", "learn", minimum=1)
     if noise is not None and not isinstance(noise, SensorNoise):

@@ -223,10 +223,8 @@ class _GradientLearner:
     def shift(self, a):
         return self.w[:, None] * (self.B @ a)
 
-    def _precondition(self, g):
-        """p = (BᵀB + εI)⁻¹ g with ``precondition``, else g (plain steepest descent)."""
-        if not self.cfg.precondition:
-            return g
+    def _solve_normal(self, g):
+        """(BᵀB + εI)⁻¹ g, by one sparse LU kept for the run."""
         from scipy.sparse.linalg import splu
         if not hasattr(self, "_lu"):
             import scipy.sparse as sp
@@ -235,12 +233,33 @@ class _GradientLearner:
             self._lu = splu((wb + eps * sp.identity(wb.shape[0])).tocsc())
         return self._lu.solve(np.asarray(g))
 
+    def _precondition(self, g):
+        """p = (BᵀB + εI)⁻¹ g with ``precondition``, else g (plain steepest descent)."""
+        return self._solve_normal(g) if self.cfg.precondition else g
+
     def _vjp_a(self, lam):
         lu = lam[:, 0:3] + self.G.T @ lam[:, 3:6] + self.G.T @ (self.G.T @ lam[:, 6:9])
         return self.B.T @ (self.w[:, None] * lu)
 
+    def _resume_from(self, U: np.ndarray) -> None:
+        """Coefficients of the shift a run resumes from: the least-squares fit w·(B a) ≈ U
+        (a small ridge fixes the coefficients the taper hides), its relative error
+        recorded."""
+        import scipy.sparse as sp
+        from scipy.sparse.linalg import splu
+        A = (sp.diags(self.w) @ self.B).tocsc()
+        N = (A.T @ A).tocsc()
+        eps = 1e-9 * float(N.diagonal().max())
+        self.a = splu((N + eps * sp.identity(N.shape[0])).tocsc()).solve(
+            np.asarray(A.T @ np.asarray(U, dtype=float)))
+        fit = self.shift(self.a)
+        self.info["init_fit_error"] = float(np.linalg.norm(fit - U) /
+                                            max(np.linalg.norm(U), 1e-300))
+
     def update(self, trial: Trial) -> np.ndarray:
         t0 = time.perf_counter()
+        if not self.info["step"] and np.any(trial.shift != 0) and not np.any(self.a):
+            self._resume_from(trial.shift)              # a run resumed from a shift
         self.info["rss_before_mb"].append(_rss_mb())
         sc, dt = self.scenario, self.scenario.dt
         held = self.context.held(self.shift(self.a))

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import check_bool, check_int, check_number
+from ..metrics import T_START
 from .base import LearningContext, LearningLaw, Trial
 from .filters import QFilter, WithQ, check_q, check_window, taper
 from .surrogate import FilterBank, Surrogate, estimate_disturbance, filter_bank
@@ -93,7 +94,9 @@ class _ModelLearner:
             return filtered_update(U, trial.errors, t, cfg.q, cfg.window, dt, self.bank)
         d_hat = estimate_disturbance(trial, self.scenario)
         e = self.sur.run(U, d_hat)
-        m = t >= 100.0
+        m = t >= T_START                      # the metrics' window; a shorter run: all of it
+        if not m.any():
+            m = np.ones_like(t, dtype=bool)
         self.info["replay_error"].append(
             float(np.max(np.abs(e[m, :3] - trial.errors[m, :3]))))
         # the first virtual update uses the recorded error (identical up to the replay error)

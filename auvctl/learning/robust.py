@@ -5,7 +5,7 @@ linearised C) is formed per frequency bin; the shift targets only the part of d�
 repeats, −Ĉ⁻¹·g·r_j with r_j the mean of d̂ over the trials so far and
 g = max(0, 1 − κ·var/(J·|r|²)) a Wiener-type shrinkage from the measured trial-to-trial
 spread (smoothed over neighbouring bins). With one trial there is no spread and nothing is
-learned.
+learned (a shift given to resume from is kept as it is).
 """
 
 from __future__ import annotations
@@ -79,8 +79,8 @@ class _RobustLearner:
         self.D.append(np.fft.rfft(d, b.nfft, axis=0))
         D = np.array(self.D)                           # (J, nf, 3)
         J = D.shape[0]
-        if J < 2:
-            return np.zeros_like(U)
+        if J < 2:            # one trial: no spread, nothing new learned; keep the shift given
+            return np.array(U, dtype=float, copy=True)
         r = D.mean(axis=0)
         s2 = (np.abs(D - r) ** 2).sum(axis=0) / (J - 1)
         k = 2 * cfg.smooth_bins + 1
