@@ -16,9 +16,10 @@ from __future__ import annotations
 from collections import OrderedDict
 from typing import Callable
 
-__all__ = ["Cache", "clear_caches", "cache_sizes"]
+__all__ = ["Cache", "clear_caches", "cache_sizes", "on_clear"]
 
 _REGISTRY: dict = {}
+_CLEARERS: list = []          # functools.lru_cache's cache_clear of bounded memo functions
 
 
 class Cache:
@@ -57,11 +58,20 @@ class Cache:
         return len(self._data)
 
 
+def on_clear(cached):
+    """Register a ``functools.lru_cache``-wrapped function so that :func:`clear_caches`
+    empties it too; returns it (usable as a decorator above ``@lru_cache``)."""
+    _CLEARERS.append(cached.cache_clear)
+    return cached
+
+
 def clear_caches() -> None:
     """Empty every cache of auvctl (compiled loops stay in the on-disk cache and reload
     quickly)."""
     for cache in _REGISTRY.values():
         cache.clear()
+    for clear in _CLEARERS:
+        clear()
 
 
 def cache_sizes() -> dict:

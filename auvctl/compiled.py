@@ -51,6 +51,7 @@ from typing import NamedTuple
 import casadi as ca
 import numpy as np
 
+from .caches import on_clear
 from .errors import FieldError
 
 __all__ = ["CompileError", "Source", "cache_dir", "compiler", "compile_function",
@@ -93,6 +94,7 @@ def compiler() -> list[str] | None:
     return [exe, *argv[1:]]
 
 
+@on_clear
 @functools.lru_cache(maxsize=16)
 def _compiler_identity(argv: tuple) -> str:
     """A string that changes when the compiler does: its ``--version`` banner and file."""

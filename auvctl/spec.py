@@ -568,9 +568,10 @@ class RunSpec:
         laws = [self._law(spec.base if name in LEARNING else name, gains)
                 for name in spec.controller]
         record = law_record(spec.ilc_method)
-        if record is not None:                 # a law from FILE.py:Class, by path and digest
-            files["ilc_method"] = record
-            spec = spec.replace(ilc_method=f"{record['path']}:{record['class']}")
+        if record is not None:   # a law from outside: FILE.py:Class by path and digest, or a
+            files["ilc_method"] = record                      # package's, by its version
+            if "path" in record:
+                spec = spec.replace(ilc_method=f"{record['path']}:{record['class']}")
         init = None
         if spec.ilc_init is not None:
             init, files["ilc_init"] = load_feedforward(spec.ilc_init, scenario.n_steps)

@@ -64,7 +64,11 @@ def test_caches_are_bounded_and_cleared():
     sc = auvctl.Scenario.paper("helical", disturbance=1).replace(duration=0.1)
     auvctl.simulate(sc, "diarc")
     assert cache_sizes()["loops"][0] >= 1
+    from auvctl.learning.filters import QFilter, _butter_sos
+    QFilter().sos(0.01)
+    assert _butter_sos.cache_info().currsize >= 1
     auvctl.clear_caches()
     assert all(n == 0 for n, _ in cache_sizes().values())
+    assert _butter_sos.cache_info().currsize == 0          # the memo functions too
     r = auvctl.simulate(sc, "diarc")          # rebuilt after clearing (from the disk cache)
     assert np.isfinite(r.state).all()

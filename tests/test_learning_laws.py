@@ -269,6 +269,7 @@ def test_a_law_from_an_installed_package_is_registered(monkeypatch, capsys):
     spec = auvctl.RunSpec(controller=("larc",), ilc_method="halfserial", ilc_cutoff=0.1)
     law = spec.learning_law()
     assert law.gains == (0.2, 0.2, 0.15) and law.cutoff_hz == 0.1
+    assert spec.build().files["ilc_method"]["entry_point"] == "halfserial = pkg.laws:HalfSerial"
 
 
 # ------------------------------------------------------------------ review mends

@@ -247,7 +247,7 @@ def make_law(method, **options) -> LearningLaw:
     return law_class(method).from_options(**options)
 
 
-_FILES: dict = {}     # (path, sha256) -> (class, record): a file is imported once per content
+_FILES: dict = {}     # (path, sha256) -> module: a file is imported once per content
 
 
 def load_law_file(value: str):
@@ -285,8 +285,19 @@ def load_law_file(value: str):
 
 
 def law_record(method: str) -> dict | None:
-    """The file record of a ``FILE.py:Class`` law (None for a registered name)."""
-    if isinstance(method, str) and method not in law_names() and ":" in method:
+    """What ``config.json`` records of a law from outside auvctl: a ``FILE.py:Class`` law's
+    path, class and SHA-256; an installed package's law's entry point, distribution and
+    version; None for a built-in law."""
+    if not isinstance(method, str) or method in LAWS:
+        return None
+    eps = _entry_points()
+    if method in eps:
+        ep = eps[method]
+        dist = getattr(ep, "dist", None)
+        return {"entry_point": f"{ep.name} = {ep.value}",
+                "distribution": getattr(dist, "name", None),
+                "version": getattr(dist, "version", None)}
+    if ":" in method:
         return load_law_file(method)[1]
     return None
 

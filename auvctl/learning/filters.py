@@ -20,6 +20,7 @@ from typing import Sequence
 
 import numpy as np
 
+from ..caches import on_clear
 from ..errors import FieldError, check_int, check_number
 from ..simulator import ILC_ETA, ILC_ETA_DDOT, ILC_ETA_DOT, N_ILC
 
@@ -83,6 +84,7 @@ class WithQ:
         self.q.validate_for(dt, type(self).__name__)
 
 
+@on_clear
 @lru_cache(maxsize=64)
 def _butter_sos(order: int, cutoff_hz: float, dt: float) -> np.ndarray:
     from scipy.signal import butter
