@@ -16,7 +16,6 @@ from ..errors import FieldError
 from ..montecarlo import (
     DIVERGED_AFTER,
     DIVERGED_M,
-    column_label,
     run_montecarlo,
 )
 from ..report import table
@@ -173,11 +172,12 @@ def format_table(res) -> str:
             f"{res.info.get('wall_s', 0):.1f} s",
             "start-up blend: " + (f"on (initial path error removed over {blend:g} s, every "
                                   "controller)" if blend else "off")]
+    label = {c: col.label for c, col in zip(res.controllers, res.columns, strict=True)}
     rows = []
     for c in res.controllers:
         s = res.summary[c]
         a, b = s["total_mae"], s["total_mse"]
-        rows.append([column_label(c), _g(a["median"]), _g(a["p95"]), _g(a["worst"]),
+        rows.append([label[c], _g(a["median"]), _g(a["p95"]), _g(a["worst"]),
                      _g(b["median"]), _g(b["p95"]), _g(b["worst"]), str(s["failed"]),
                      str(s["diverged"])])
     body = table(["controller", "median MAE", "p95 MAE", "worst MAE", "median MSE", "p95 MSE",
@@ -187,15 +187,15 @@ def format_table(res) -> str:
                     "errors: the run stopped (non-finite), scored as +inf"]
     for name, frac in res.ordering.items():
         lines.append(f"{name} (total MAE) in {100 * frac:.1f} % of samples")
-    labels = [column_label(c) for c in res.controllers]
+    labels = [label[c] for c in res.controllers]
     if len(labels) > 1:
         lines.append("row beats column (lower total MAE), % of samples:")
-        wins = [[column_label(a)] + ["—" if a == b else f"{100 * res.wins[a][b]:.0f}"
+        wins = [[label[a]] + ["—" if a == b else f"{100 * res.wins[a][b]:.0f}"
                                      for b in res.controllers] for a in res.controllers]
         lines.append(table([""] + labels, wins))
     for kind, per in (("errors", res.failures), ("diverged", res.diverged)):
         for c in res.controllers:
             if per.get(c):
                 items = [str(entry[0]) for entry in per[c]]
-                lines += _wrap(f"{kind} {column_label(c)} ({len(items)}): samples", items)
+                lines += _wrap(f"{kind} {label[c]} ({len(items)}): samples", items)
     return "\n".join(lines)
