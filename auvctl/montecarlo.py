@@ -513,7 +513,8 @@ class MonteCarloResult:
 def _paper_learning(info: dict) -> bool:
     """The study's learning is the paper's LARC (serial law on DIARC), or there is none."""
     lrn = info.get("learning") or {}
-    return not lrn or Column("x", 1, lrn.get("base"), lrn.get("method")).paper_like
+    return not lrn or Column(next(iter(LEARNING)), 1, lrn.get("base"),
+                             lrn.get("method")).paper_like
 
 
 def _ordering(tm: dict) -> dict:

@@ -329,7 +329,7 @@ class RunSpec:
             raise FieldError("ilc_method", self.ilc_method, f"allowed: "
                              f"{', '.join(law_names())} or FILE.py:Class", "RunSpec")
         object.__setattr__(self, "ilc_method", self.ilc_method.strip())
-        self.learning_law().validate_for(self.dt)
+        self.learning_law()                  # builds and checks the law at this dt
 
     def learning_law(self):
         """The configured learning law of ``larc``: ``ilc_method`` with the spec's options

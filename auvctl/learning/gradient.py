@@ -108,6 +108,16 @@ def _bspline_basis(t: np.ndarray, h: float):
     return BSpline.design_matrix(t, knots, k, extrapolate=True).tocsr()
 
 
+def _ridge_lu(A):
+    """Sparse LU of AᵀA + εI, ε = 1e-9·max diag(AᵀA): the normal equations of a fit on the
+    B-spline coefficients, regularised where the columns carry (almost) nothing."""
+    import scipy.sparse as sp
+    from scipy.sparse.linalg import splu
+    N = (A.T @ A).tocsc()
+    eps = 1e-9 * float(N.diagonal().max())
+    return splu((N + eps * sp.identity(N.shape[0])).tocsc())
+
+
 def _gradient_operator(n: int, dt: float):
     """Sparse matrix G with G @ x == np.gradient(x, dt) (edge_order 1)."""
     import scipy.sparse as sp
@@ -225,12 +235,8 @@ class _GradientLearner:
 
     def _solve_normal(self, g):
         """(BᵀB + εI)⁻¹ g, by one sparse LU kept for the run."""
-        from scipy.sparse.linalg import splu
         if not hasattr(self, "_lu"):
-            import scipy.sparse as sp
-            wb = (self.B.T @ self.B).tocsc()
-            eps = 1e-9 * float(wb.diagonal().max())
-            self._lu = splu((wb + eps * sp.identity(wb.shape[0])).tocsc())
+            self._lu = _ridge_lu(self.B)
         return self._lu.solve(np.asarray(g))
 
     def _precondition(self, g):
@@ -243,15 +249,10 @@ class _GradientLearner:
 
     def _resume_from(self, U: np.ndarray) -> None:
         """Coefficients of the shift a run resumes from: the least-squares fit w·(B a) ≈ U
-        (a small ridge fixes the coefficients the taper hides), its relative error
-        recorded."""
+        (the ridge fixes the coefficients the taper hides), its relative error recorded."""
         import scipy.sparse as sp
-        from scipy.sparse.linalg import splu
         A = (sp.diags(self.w) @ self.B).tocsc()
-        N = (A.T @ A).tocsc()
-        eps = 1e-9 * float(N.diagonal().max())
-        self.a = splu((N + eps * sp.identity(N.shape[0])).tocsc()).solve(
-            np.asarray(A.T @ np.asarray(U, dtype=float)))
+        self.a = _ridge_lu(A).solve(np.asarray(A.T @ np.asarray(U, dtype=float)))
         fit = self.shift(self.a)
         self.info["init_fit_error"] = float(np.linalg.norm(fit - U) /
                                             max(np.linalg.norm(U), 1e-300))
