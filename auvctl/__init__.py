@@ -1,7 +1,10 @@
 """auvctl — 3-D trajectory tracking of underactuated AUVs (Guo et al., JMSE 2025, 13, 1151).
 
-After ``import auvctl`` the modules ``auvctl.reference``, ``auvctl.disturbance`` and
-``auvctl.plots`` are there (pyplot is imported only when a figure is drawn).
+After ``import auvctl`` every module of the package is reachable as an attribute
+(``auvctl.files``, ``auvctl.report``, ``auvctl.reproduce`` …): those not imported yet are
+imported on first use (pyplot is imported only when a figure is drawn). The deprecated
+aliases (``auvctl.results``, ``auvctl.ilc``, ``auvctl.ilc_methods``, ``auvctl.io``) warn and
+give the module that replaced them (:mod:`auvctl._deprecations`).
 """
 
 from . import _deprecations, disturbance, learning, plots, reference
@@ -46,9 +49,29 @@ __all__ = ["AUVParams", "make_belief", "Trajectory", "Scenario", "Limits", "Kine
 _RENAMED = {old: _deprecations.RENAMED[old][0] for old in ("io",)}
 
 
+def _submodules() -> frozenset:
+    """The package's own modules and subpackages (auvctl/*.py, auvctl/*/), public ones."""
+    import pkgutil
+    return frozenset(m.name for m in pkgutil.iter_modules(__path__)
+                     if not m.name.startswith("_"))
+
+
 def __getattr__(name):
+    import importlib
     if name in _RENAMED:
-        import importlib
         _deprecations.warn(name, stacklevel=2)
         return importlib.import_module(f".{_RENAMED[name]}", __name__)
+    if name in _deprecations.RENAMED:    # an alias file (auvctl/results.py): its warning,
+        import warnings  # pointed at the caller's line
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", DeprecationWarning)
+            module = importlib.import_module(f".{name}", __name__)
+        _deprecations.warn(name, stacklevel=2)
+        return module
+    if name in _submodules():             # a module not imported yet
+        return importlib.import_module(f".{name}", __name__)
     raise AttributeError(f"module 'auvctl' has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(set(globals()) | _submodules())

@@ -21,14 +21,32 @@ RENAMED: dict[str, tuple[str, str]] = {
 #: deprecated spellings that are not modules (keywords, methods, flags) → (what to use, the
 #: version that removes them). tests/test_deprecations.py triggers each one.
 NAMES: dict[str, tuple[str, str]] = {
-    "DIARCGains(nu=...)": ("DIARCGains(nu_norm=...)", "0.4.0"),
-    "Loop(compile=...)": ("Loop(path=...)", "0.4.0"),
-    "auvctl montecarlo --path": ("--sim-path", "0.4.0"),
     "RunSpec.learning()": ("RunSpec.learning_law()", "0.5.0"),
     "Design.certified": ("Design.holds", "0.5.0"),
     "learn(ilc=...)": ("learn(method=...)", "0.5.0"),
     "run_montecarlo(ilc=...)": ("run_montecarlo(law=...)", "0.5.0"),
+    # the .plot() kinds of 0.3 that were not named as the figure files (auvctl.plots.kinds)
+    'ILCResult.plot("signals")': ('ILCResult.plot("learned_signals")', "0.5.0"),
+    'MonteCarloResult.plot("box")': ('MonteCarloResult.plot("montecarlo_box")', "0.5.0"),
+    'Certificate.plot("bound")': ('Certificate.plot("ilc_certificate_bound")', "0.5.0"),
+    'Certificate.plot("nyquist")': ('Certificate.plot("ilc_certificate_nyquist")', "0.5.0"),
 }
+
+
+#: spellings whose deprecation ran out → (what to use, the version that removed them): refused
+#: in one line saying what to write instead (a recorded config.json of an older version is
+#: still read: :func:`auvctl.spec.RunSpec.from_dict` translates it).
+REMOVED: dict[str, tuple[str, str]] = {
+    "DIARCGains(nu=...)": ("nu_norm", "0.4.0"),
+    "Loop(compile=...)": ("Loop(path=...)", "0.4.0"),
+    "auvctl montecarlo --path": ("--sim-path", "0.4.0"),
+}
+
+
+def removed_message(old: str) -> str:
+    """Why the spelling ``old`` (a key of :data:`REMOVED`) is refused, and what to use."""
+    new, removal = REMOVED[old]
+    return f"{old} was removed in auvctl {removal}; use {new}"
 
 
 def message(old: str) -> str:
@@ -52,3 +70,14 @@ def name_message(old: str) -> str:
 def warn_name(old: str, stacklevel: int = 2) -> None:
     """Warn (DeprecationWarning) that the spelling ``old`` is deprecated."""
     warnings.warn(name_message(old), DeprecationWarning, stacklevel=stacklevel + 1)
+
+
+def keywords(owner: str) -> frozenset:
+    """The deprecated keywords of ``owner`` (a class or function name) in :data:`NAMES`
+    (``"DIARCGains(nu=...)"`` → ``{"nu"}``): still accepted, never listed as allowed."""
+    out = set()
+    for old in NAMES:
+        head, sep, rest = old.partition("(")
+        if sep and head == owner and rest.endswith("=...)"):
+            out.add(rest[:-len("=...)")])
+    return frozenset(out)

@@ -75,6 +75,12 @@ class Column:
         return not self.learns or (self.base == PAPER_BASE and self.method is None)
 
     @property
+    def law(self) -> str | None:
+        """The learning law's name, the paper's ``"serial"`` included; None when not
+        learning."""
+        return (self.method or PAPER_METHOD) if self.learns else None
+
+    @property
     def label(self) -> str:
         text = self.key.upper()
         parts = [self.base.upper()] if self.learns and self.base != PAPER_BASE else []

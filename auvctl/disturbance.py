@@ -18,7 +18,7 @@ from typing import Callable
 import casadi as ca
 import numpy as np
 
-from .errors import FieldError, check_choice, check_sequence
+from .errors import FieldError, check_choice, check_sequence, numpy_on_casadi, user_code_error
 from .params import ParamSymbols, inertia_of
 
 N_PHASES = 2  # phases of the 0.3 rad/s and the 0.1 rad/s components
@@ -52,9 +52,10 @@ class Disturbance:
         if phase is None:
             phase = self.phase
         try:
-            out = self.func(t, nu, params, phase)
+            with numpy_on_casadi():                    # np.sin(t) gives the CasADi expression
+                out = self.func(t, nu, params, phase)
         except Exception as exc:
-            raise FieldError("disturbance", self.name, f"raised {type(exc).__name__}: {exc}",
+            raise FieldError("disturbance", self.name, user_code_error(exc, "a CasADi symbol"),
                              "Disturbance") from exc
         if not isinstance(out, (tuple, list)) or len(out) != 5:
             raise FieldError("disturbance", self.name, "must return (Du, Dv, Dw, Dq, Dr), got "

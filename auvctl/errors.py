@@ -14,7 +14,10 @@ This module is the bottom layer: it imports nothing of auvctl.
 
 from __future__ import annotations
 
+import contextlib
 import math
+import re
+import warnings
 
 import numpy as np
 
@@ -249,3 +252,39 @@ def check_sequence(value, field: str, n: int | None, owner: str = "", *,
             raise FieldError(field, value, f"{why} (entry {i} is {item!r})", owner)
         out.append(x)
     return tuple(out)
+
+
+# --------------------------------------------------------------- user functions on CasADi
+
+# CasADi's 18-line FutureWarning when a numpy function meets a CasADi value (np.sin(t)): the
+# result is the CasADi expression (CasADi's legacy numpy behaviour, which auvctl relies on).
+_CASADI_NUMPY_NOTICE = r"\s*casadi: a numpy function was called on a casadi value"
+
+
+@contextlib.contextmanager
+def numpy_on_casadi():
+    """Call user functions that apply numpy functions to CasADi symbols (``np.sin(t)``)
+    without CasADi's notice about its numpy behaviour: ``np.sin``, ``np.exp``, ``np.sqrt``,
+    ``np.where`` … on a CasADi value give the CasADi expression, so they simply work."""
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message=_CASADI_NUMPY_NOTICE, category=FutureWarning)
+        yield
+
+
+def user_code_error(exc: BaseException, symbol: str = "the CasADi time symbol") -> str:
+    """One line on why a user function failed on CasADi symbols (``symbol`` names them), and
+    what to write instead."""
+    text = " ".join(str(exc).split())
+    m = re.search(r"numpy\.([A-Za-z_][\w.]*)", text)
+    if isinstance(exc, TypeError) and m and ("casadi" in text.lower()
+                                             or "__array_function__" in text):
+        name = m.group(1).removesuffix(".__call__")
+        return (f"calls numpy.{name} on {symbol}, and CasADi has no equivalent "
+                "of it; write that part with CasADi operations (import casadi as ca: ca.sin, "
+                "ca.if_else, ca.interpolant, ...); numpy functions that CasADi has (np.sin, "
+                "np.exp, np.sqrt, np.where ...) work")
+    if "truth value" in text and "casadi" in text.lower():
+        return (f"compares {symbol} in a Python if/and/or/min/max, which has no "
+                "value while the expression is built; use ca.if_else(condition, a, b), "
+                "ca.fmin/ca.fmax or auvctl.reference.piecewise")
+    return f"raised {type(exc).__name__}: {text}"

@@ -7,31 +7,37 @@ file and a failed write leaves the old file (or none) in place. A whole output f
 written file by file this way after every payload has been built in memory, with
 ``config.json`` last: a folder holding ``config.json`` holds a complete run.
 
-Run folder layout (:func:`save_run`)::
-
-    trajectory_3d.png, position_errors.png, angle_errors.png,
-    control_inputs_<controller>.png, parameter_estimates_<controller>.png (DIARC/LARC)
-    timeseries_<controller>.npz   t, state, tau, errors, nu_d, internal_<name>, names
-                                  (uncompressed, full resolution)
-    metrics.json                  {"case": ..., "runs": [...]} (as auvctl simulate --json)
-    config.json                   the run specification (:class:`auvctl.spec.RunSpec`; re-run
-                                  with ``auvctl simulate --config``), the scenario, controller
-                                  gains, user files' hashes, versions, simulation path
-
-Case folder of ``auvctl reproduce`` (:func:`save_case`; redrawn by :func:`replot_case`)::
+Run folder (:func:`save_run`, ``auvctl simulate --out``) and case folder of ``auvctl
+reproduce`` (:func:`save_case`), one layout; both redrawn by :func:`replot_case`::
 
     timeseries.nc                 :func:`case_dataset`: controller × iteration × time, state,
                                   tau, errors, nu_d, internals, reference, full-rate metrics;
-                                  the configuration as attributes (compressed netCDF-4)
-    figNN_*.png                   the paper's Figures NN (:func:`auvctl.plots.paper_figures`)
-    learning_curve.png, metrics.json, config.json (last)
+                                  learning runs' shift per trial (ilc_shift) and the shift to
+                                  resume from (ilc_feedforward); the configuration, the
+                                  vehicle's θ entries and the learning record as attributes
+                                  (compressed netCDF-4; every STORED_DT s by default)
+    *.png                         the command's figures (:func:`folder_figures`), drawn from
+                                  what timeseries.nc holds
+    metrics.json                  {"case": ..., "runs": [...]} (as auvctl simulate --json)
+    config.json                   the run specification (:class:`auvctl.spec.RunSpec`; re-run
+                                  with ``auvctl simulate --config``), the scenario, controller
+                                  gains, user files' hashes, versions, simulation path (last)
+
+Monte Carlo folder (:func:`write_montecarlo`, redrawn by :func:`replot_montecarlo`)::
+
+    montecarlo.json, montecarlo_samples.csv, montecarlo_box.png
+
+Folders of NPZ time series (auvctl 0.3) are refused in one line saying how to re-run them
+(:func:`old_npz_message`). docs/architecture.md, "Output format", lists every variable.
 """
 
 from __future__ import annotations
 
 import contextlib
 import csv
+import dataclasses
 import datetime as _dt
+import functools
 import hashlib
 import io as _io
 import json
@@ -49,12 +55,17 @@ import numpy as np
 
 from . import plots
 from ._version import __version__
-from .columns import Column
+from .columns import LEARNING, Column
 from .compiled import cache_dir
+from .conventions import PATH_AXES
 from .errors import FieldError
+from .learning.driver import ILCResult
 from .metrics import AXES, Metrics
 from .model import STATE_NAMES
 from .paper import CASES, paper_table_key, paper_tables, paper_values
+from .params import lumped
+from .scenarios import Limits
+from .simulator import decimate
 from .spec import RunSpec
 
 CONFIG_FORMAT = "auvctl-run-config"
@@ -173,16 +184,40 @@ def run_summary(result) -> dict:
         "saturation": result.info.get("saturation_fraction") or result.saturation_fraction(),
         "paper_table": table,
         "paper": paper_values(table, Column.of(result)),
+        "init": None,
         "info": {k: result.info.get(k) for k in ("path", "build_s", "run_s", "log_every",
                                                  "startup_blend")},
     }
 
 
+def _paper_learning(spec) -> bool:
+    """Whether the learning runs of ``spec`` are the paper's LARC as published: no loaded
+    feedforward (``ilc_init``) and the law with its default options (the paper's gains,
+    filter and window); the base law and the law itself are the runs' Column.paper_like."""
+    if spec is None:
+        return True
+    if spec.ilc_init is not None:
+        return False
+    own = (spec.ilc_gains, spec.ilc_cutoff, spec.ilc_window)
+    return all(v is None for v in own) or spec.learning_law() == spec.replace(
+        ilc_gains=None, ilc_cutoff=None, ilc_window=None).learning_law()
+
+
 def summary(results: Sequence, spec=None) -> dict:
-    """``{"runs": [...], "case": {...}}`` for results on one scenario."""
+    """``{"runs": [...], "case": {...}}`` for results on one scenario. With ``spec``, a
+    learning run records the feedforward it started from (``init``: the ``--ilc-init``
+    file, else None), and has the paper's value only when it is the paper's LARC as
+    published (no loaded feedforward, the law's default options)."""
     results = list(results)
-    return {"runs": [run_summary(r) for r in results],
-            "case": case_dict(results[0].scenario, spec)}
+    runs = [run_summary(r) for r in results]
+    learning = [r for r in runs if Column.of(r).learns]
+    if learning and spec is not None:
+        paper_like = _paper_learning(spec)
+        for r in learning:
+            r["init"] = spec.ilc_init
+            if not paper_like:
+                r["paper"] = None
+    return {"runs": runs, "case": case_dict(results[0].scenario, spec)}
 
 
 def versions() -> dict:
@@ -261,10 +296,53 @@ def load_config(path) -> dict:
     return cfg
 
 
+# --------------------------------------------------------------------------- stored rate
+
+STORED_DT = 0.25     # s: default interval of written time series (4 Hz; reproduce's 25 × 0.01 s)
+
+
+def stored_every(dt: float) -> int:
+    """Samples between stored rows at the default interval :data:`STORED_DT`: the largest
+    k with k·dt ≤ STORED_DT (at least 1), so the default stored rate is ≥ 4 Hz."""
+    return max(1, int(math.floor(STORED_DT / float(dt) + 1e-9)))
+
+
+def store_at(results: Sequence, learning: Sequence = (), every: int | None = None) -> tuple:
+    """``(results, learning)`` thinned for writing: every ``every``-th of their stored
+    samples (None: down to :data:`STORED_DT`, never finer than they are). The metrics,
+    violations and saturation stay the full-rate ones; a learning run's ``feedforward``
+    (the shift to resume from) keeps its rate, its per-trial ``inputs`` follow the trials."""
+    results, learning = list(results), list(learning)
+    have = int(results[0].info.get("log_every", 1))
+    if every is None:
+        every = max(1, stored_every(results[0].scenario.dt) // have)
+    if isinstance(every, bool) or not isinstance(every, (int, np.integer)) or every < 1:
+        raise FieldError("every", every, "must be a positive integer", "store_at")
+    if every == 1:
+        return results, learning
+    cut = {}
+
+    def thin(r):
+        if id(r) not in cut:
+            cut[id(r)] = decimate(r, int(every))
+        return cut[id(r)]
+
+    results = [thin(r) for r in results]
+    learning = [dataclasses.replace(
+        lrn, trials=[thin(r) for r in lrn.trials],
+        inputs=[np.ascontiguousarray(np.asarray(u)[::every]) for u in lrn.inputs],
+        info={**lrn.info, "log_every": int(lrn.info.get("log_every", 1)) * int(every),
+              "feedforward_every": int(lrn.info.get("feedforward_every", 1))})
+        for lrn in learning]
+    return results, learning
+
+
 # --------------------------------------------------------------------------- run folder
 
 def timeseries_arrays(result) -> dict:
-    """The arrays of one result for an NPZ file (internals as ``internal_<name>``)."""
+    """The arrays of one result as the NPZ files of auvctl 0.3 held them (internals as
+    ``internal_<name>``). No command writes NPZ since 0.4: :func:`save_run` writes
+    :data:`TIMESERIES_FILE`."""
 
     arrays = {"t": result.t, "state": result.state, "tau": result.tau,
               "errors": result.errors, "nu_d": result.nu_d,
@@ -279,21 +357,26 @@ def timeseries_arrays(result) -> dict:
 
 
 def save_run(out_dir, results: Sequence, config: dict, figures: bool = True,
-             dpi: int = 110, learning: Sequence = ()) -> list:
+             dpi: int = 110, learning: Sequence = (), every: int | None = None) -> list:
     """Write one case's results to ``out_dir`` (created if needed).
 
     Parameters
     ----------
     out_dir : path
     results : sequence of SimResult
-        Runs on one scenario (``results[0].scenario``).
+        Runs on one scenario (``results[0].scenario``), all stored at one rate.
     config : dict
         From :func:`make_config`.
     figures : bool
-        Write the PNG figures (:func:`auvctl.plots.standard_figures`).
+        Write the PNG figures (:func:`folder_figures`, drawn from what is written, so that
+        ``auvctl plot`` redraws them identically).
     learning : sequence of ILCResult
-        Learning runs among ``results``: adds their learning curve and learned signals
-        (PNG) and ``ilc_feedforward.npz`` (the learned U to resume from, ``--ilc-init``).
+        Learning runs among ``results``: their learned shift per trial and the shift to
+        resume from (``--ilc-init``) go into the time series; their learning curve and
+        learned signals into PNGs.
+    every : int, optional
+        Keep every ``every``-th stored sample (1: all of them); default down to
+        :data:`STORED_DT` (:func:`store_at`).
 
     Returns
     -------
@@ -302,26 +385,31 @@ def save_run(out_dir, results: Sequence, config: dict, figures: bool = True,
     results = list(results)
     if not results:
         raise FieldError("results", [], "save_run needs at least one result", "save_run")
-    scenario = results[0].scenario
+    results, learning = store_at(results, learning, every)
+    layout = case_layout(results, config, learning=learning,
+                         command=str(config.get("command", "simulate")))
     payloads: list[tuple[str, bytes]] = []       # every payload first: a failure writes nothing
     if figures:
-        payloads += figure_payloads(plots.standard_figures(_figure_results(results), scenario),
+        payloads += figure_payloads(folder_figures(layout_case(layout, config), lazy=True),
                                     dpi)
-        for res in learning:
-            payloads += figure_payloads({"learning_curve": plots.learning_curve(res),
-                                         "learned_signals": plots.learned_signals(res)}, dpi)
-    for res in learning:
-        payloads.append(("ilc_feedforward.npz", npz_bytes({
-            "U": res.feedforward, "t": res.trials[0].t,
-            "next_iteration": np.array(res.trials[-1].iteration + 1),
-            "config": np.array(to_json(res.config.to_dict())), "base": np.array(res.base)})))
-    for r, tag in zip(results, plots.result_tags(results), strict=True):
-        payloads.append((f"timeseries_{tag}.npz", npz_bytes(timeseries_arrays(r))))
+        _release_figures()
     spec = config.get("spec")
     spec = RunSpec.from_dict(spec) if isinstance(spec, dict) else spec
     payloads.append(("metrics.json", to_json(summary(results, spec), indent=1) + "\n"))
     payloads.append(("config.json", to_json(config, indent=1) + "\n"))
-    return write_payloads(out_dir, payloads)
+    written = [write_netcdf(Path(out_dir) / TIMESERIES_FILE, layout)]
+    return written + write_payloads(out_dir, payloads)
+
+
+def _release_figures() -> None:
+    """Free the drawn figures' memory and return it to the system (a script that writes
+    several folders then runs its next study in the memory the figures held)."""
+    import gc
+
+    from .reproduce import release_memory
+
+    gc.collect()
+    release_memory()
 
 
 def _figure_results(results: list) -> list:
@@ -374,6 +462,12 @@ def write_payloads(out_dir, payloads) -> list:
     return written
 
 
+# --------------------------------------------------------------------------- Monte Carlo
+
+MONTECARLO_FILE = "montecarlo.json"
+MONTECARLO_SAMPLES = "montecarlo_samples.csv"
+
+
 def montecarlo_csv(result) -> str:
     """One row per sample (:meth:`auvctl.montecarlo.MonteCarloResult.rows`) as CSV."""
     rows = result.rows()
@@ -388,19 +482,89 @@ def montecarlo_csv(result) -> str:
 
 def write_montecarlo(result, folder, extra: dict | None = None) -> dict:
     """Write ``montecarlo.json`` (the summary and ``extra``), ``montecarlo_samples.csv`` and
-    ``montecarlo_box.png`` into ``folder``, each atomically; returns {kind: path}."""
+    ``montecarlo_box.png`` into ``folder``, each atomically; returns {kind: path}. The box
+    plot is drawn from the samples as :func:`read_montecarlo` reads them back, so that
+    ``auvctl plot`` redraws it identically."""
     doc = {**result.to_dict(), **(extra or {})}
-    payloads = [("montecarlo.json", to_json(doc, indent=2) + "\n"),
-                ("montecarlo_samples.csv", montecarlo_csv(result))]
-    payloads += figure_payloads({"montecarlo_box": plots.montecarlo_box(result)}, dpi=120)
+    payloads = [(MONTECARLO_FILE, to_json(doc, indent=2) + "\n"),
+                (MONTECARLO_SAMPLES, montecarlo_csv(result))]
+    saved = _saved_montecarlo(json.loads(payloads[0][1]), payloads[1][1], str(folder))
+    payloads += figure_payloads(montecarlo_figures(saved), dpi=120)
     paths = write_payloads(folder, payloads)
     return dict(zip(("json", "csv", "png"), (str(p) for p in paths), strict=True))
+
+
+@dataclass(frozen=True)
+class SavedMonteCarlo:
+    """A Monte Carlo folder read back (:func:`read_montecarlo`): what
+    :func:`auvctl.plots.montecarlo_box` draws, the per-sample totals by column, and the
+    whole ``montecarlo.json`` (``doc``)."""
+
+    controllers: tuple
+    columns: tuple
+    total_mae: dict
+    total_mse: dict
+    runs: int
+    seed: int
+    scenario: object
+    doc: dict
+
+
+@dataclass(frozen=True)
+class _Named:
+    name: str
+
+
+def _saved_montecarlo(doc: dict, samples: str, where: str) -> SavedMonteCarlo:
+    try:
+        cols = tuple(doc["controllers"])
+        lrn = (doc.get("info") or {}).get("learning") or {}
+        rows = list(csv.DictReader(_io.StringIO(samples)))
+        total = {m: {c: np.array([float(r[f"{c}_{m}"]) for r in rows]) for c in cols}
+                 for m in ("total_mae", "total_mse")}
+        columns = tuple(Column.parse(c, tuple(LEARNING), lrn.get("base"), lrn.get("method"))
+                        for c in cols)
+        return SavedMonteCarlo(controllers=cols, columns=columns, total_mae=total["total_mae"],
+                               total_mse=total["total_mse"], runs=int(doc["n_samples"]),
+                               seed=int(doc["seed"]),
+                               scenario=_Named(str((doc.get("scenario") or {}).get(
+                                   "name", "scenario"))), doc=doc)
+    except (KeyError, TypeError, ValueError) as exc:
+        raise FieldError("folder", where, f"is not a complete auvctl montecarlo folder "
+                         f"({MONTECARLO_FILE}, {MONTECARLO_SAMPLES}): {type(exc).__name__} "
+                         f"{exc}") from None
+
+
+def read_montecarlo(folder) -> SavedMonteCarlo:
+    """A folder written by ``auvctl montecarlo --out`` (:func:`write_montecarlo`), read
+    back from ``montecarlo.json`` and ``montecarlo_samples.csv``."""
+    folder = Path(folder)
+    try:
+        doc = json.loads((folder / MONTECARLO_FILE).read_text(encoding="utf-8"))
+        samples = (folder / MONTECARLO_SAMPLES).read_text(encoding="utf-8")
+    except (OSError, ValueError) as exc:
+        raise FieldError("folder", str(folder), f"is not a complete auvctl montecarlo folder: "
+                         f"{' '.join(str(exc).split())}") from None
+    return _saved_montecarlo(doc, samples, str(folder))
+
+
+def montecarlo_figures(saved) -> dict:
+    """{"montecarlo_box": Figure} of a Monte Carlo result or a :class:`SavedMonteCarlo`."""
+    return {"montecarlo_box": plots.montecarlo_box(saved)}
+
+
+def replot_montecarlo(folder, dpi: int = 120) -> list:
+    """Redraw a Monte Carlo folder's box plot from its saved samples; returns the paths."""
+    return write_payloads(folder, figure_payloads(montecarlo_figures(read_montecarlo(folder)),
+                                                  dpi))
 
 
 # --------------------------------------------------------------------------- case datasets
 
 TIMESERIES_FILE = "timeseries.nc"
 CERTIFICATE_FILE = "ilc_certificate.nc"
+LAYOUT_FORMAT = "auvctl-timeseries"
+LAYOUT_VERSION = 2        # 2: command, vehicle θ, learning (shift, feedforward), trial-0 alias
 NC_ENCODING = {"zlib": True, "complevel": 4, "shuffle": True}
 SIGNALS = {  # variable: (component dimension, component names, units, long name)
     "state": ("state_var", STATE_NAMES, "m, rad, m/s, rad/s",
@@ -413,6 +577,19 @@ SIGNALS = {  # variable: (component dimension, component names, units, long name
     "nu_d": ("nu_axis", ("u_d", "q_d", "r_d"), "m/s, rad/s, rad/s",
              "kinematics-law output (Eqs. 11, 13)"),
 }
+OLD_NPZ = "timeseries_*.npz"
+
+
+def old_npz_message(folder) -> str | None:
+    """The one line that answers a folder of NPZ time series (auvctl 0.3 and earlier), or
+    None when ``folder`` holds none."""
+    folder = Path(folder)
+    if (folder / TIMESERIES_FILE).is_file() or not any(folder.glob(OLD_NPZ)):
+        return None
+    rerun = (f"auvctl simulate --config {folder / 'config.json'} --out NEW_DIR"
+             if (folder / "config.json").is_file() else "re-run the command that wrote it")
+    return (f"holds NPZ time series ({OLD_NPZ}) of auvctl 0.3 or earlier, which this auvctl "
+            f"no longer reads; re-run it to get {TIMESERIES_FILE}: {rerun}")
 
 
 @dataclass(frozen=True)
@@ -434,9 +611,144 @@ class StoredRun:
 
 
 @dataclass(frozen=True)
+class StoredLearning:
+    """A learning run read back: what :func:`auvctl.plots.learning_curve` and
+    :func:`auvctl.plots.learned_signals` draw.
+
+    ``trials`` (StoredRun, trial 0 first), ``inputs`` the learned shift η_ILC = (s, h, e)
+    of each trial at the stored times ((n, 3), m; the start-up blend not included),
+    ``feedforward`` the shift for the next trial at the stored times, ``feedforward_full``
+    that shift as kept (every ``info["feedforward_every"]``-th sample; every sample lets
+    ``--ilc-init`` resume from it), ``base``, ``scenario`` (the record), ``info``
+    (``method``, ``next_iteration``, ``startup_blend``, ``config`` …).
+    """
+
+    trials: list
+    inputs: list
+    feedforward: np.ndarray
+    feedforward_full: np.ndarray
+    base: str
+    scenario: dict
+    info: dict = field(default_factory=dict)
+
+    @property
+    def config(self):
+        """The learning law's configuration as saved (attribute access: ``config.window``)."""
+        return _Record(self.info.get("config") or {})
+
+    # the same per-trial views as a learning run in memory (they read only .trials)
+    totals = ILCResult.totals
+    metrics_table = ILCResult.metrics_table
+
+
+class _Record:
+    """A saved JSON object read with attribute access (a missing key is a missing
+    attribute)."""
+
+    def __init__(self, data: dict) -> None:
+        self._data = dict(data)
+
+    def __getattr__(self, name):
+        try:
+            return self.__dict__["_data"][name]
+        except KeyError:
+            raise AttributeError(name) from None
+
+    def to_dict(self) -> dict:
+        return dict(self._data)
+
+
+@dataclass(frozen=True)
+class StoredVehicle:
+    """What the figures need of a vehicle model, read back from a file (no model file is
+    loaded): its name, θ_i's entries per actuated channel with their TeX symbols and units,
+    and the true lumped values."""
+
+    name: str
+    theta_names: tuple
+    texs: dict
+    units: dict
+    truth: tuple
+
+    def tex(self, name: str) -> str:
+        return self.texs.get(name, name)
+
+    def unit(self, name: str) -> str:
+        return self.units.get(name, "")
+
+    @property
+    def sizes(self) -> tuple:
+        return tuple(len(th) for th in self.theta_names)
+
+    @property
+    def n_theta(self) -> int:
+        return sum(self.sizes)
+
+    def theta_values(self, _params) -> tuple:
+        return self.truth
+
+    def to_dict(self) -> dict:
+        return {"name": self.name}
+
+
+@dataclass(frozen=True)
+class _StoredParams:
+    vehicle: StoredVehicle
+
+
+@dataclass(frozen=True)
+class _StoredBelief:
+    lo: tuple
+    hi: tuple
+    mode: str | None = None
+    seed: int | None = None
+
+    def theta_bounds(self) -> tuple:
+        return list(self.lo), list(self.hi)
+
+
+@dataclass(frozen=True)
+class StoredScenario:
+    """A scenario read back from a file, as the figures use one: ``name``, ``label``,
+    ``trajectory`` (the reference η_1d at the stored times, (n, 3)), ``limits``,
+    ``true_params`` and ``belief`` (θ and the bounds of Ω_θ, from the file; None when the
+    file has none) and the record (``to_dict()``)."""
+
+    record: dict
+    trajectory: np.ndarray
+    true_params: object = None
+    belief: object = None
+
+    @property
+    def name(self) -> str:
+        return str(self.record.get("name", "scenario"))
+
+    @property
+    def label(self) -> str:
+        v = (self.record.get("vehicle") or {}).get("name", "paper")
+        return self.name if v == "paper" else f"{self.name}, vehicle {v}"
+
+    @property
+    def limits(self):
+        rec = self.record.get("limits")
+        return Limits(**rec) if isinstance(rec, dict) else None
+
+    @property
+    def vehicle(self):
+        return None if self.true_params is None else self.true_params.vehicle
+
+    def to_dict(self) -> dict:
+        return dict(self.record)
+
+
+@dataclass(frozen=True)
 class SavedCase:
-    """A case folder read back: the dataset, its runs, the reference at the stored times,
-    the config (``spec`` as a RunSpec) and the case name."""
+    """A case folder read back: the dataset (an :class:`xarray.Dataset`, or None when built
+    from a :class:`Layout` in memory), its runs, the reference at the stored times, the
+    content of ``config.json`` as saved (:func:`load_config` builds its RunSpec, which
+    imports the model file it names), the case name, the scenario's record, the learning runs
+    ({controller: :class:`StoredLearning`}), the command that wrote it and the scenario as
+    the figures use it (:class:`StoredScenario`)."""
 
     name: str
     dataset: object
@@ -444,6 +756,9 @@ class SavedCase:
     reference: np.ndarray
     config: dict
     scenario: dict
+    learning: dict = field(default_factory=dict)
+    command: str = ""
+    stored_scenario: StoredScenario | None = None
 
 
 @dataclass
@@ -497,7 +812,8 @@ def write_layout(path, layout: Layout) -> Path:
                 var = nc.createVariable(name, str, (name,))
                 var[:] = np.asarray(values, dtype=object)
             else:
-                var = nc.createVariable(name, values.dtype, (name,))
+                var = nc.createVariable(name, values.dtype, (name,),
+                                        **(NC_ENCODING if len(values) > 1000 else {}))
                 var[:] = values
             var.setncatts(attrs)
         for name, dims, attrs, blocks in layout.variables:
@@ -523,7 +839,36 @@ def _metrics_arrays(results, ctrl, its):
     return mae, mse
 
 
-def case_layout(results: Sequence, config: dict | None = None, reference=None) -> Layout:
+def _same_series(a, b) -> bool:
+    """Whether two runs hold the same stored series, bit for bit."""
+    if len(a.t) != len(b.t) or not np.array_equal(a.t, b.t):
+        return False
+    if not all(np.array_equal(getattr(a, k), getattr(b, k)) for k in SIGNALS):
+        return False
+    ia, ib = a.internals or {}, b.internals or {}
+    return set(ia) == set(ib) and all(np.array_equal(ia[k], ib[k]) for k in ia)
+
+
+def _theta_record(scenario) -> dict | None:
+    """The vehicle's θ_i entries (names, TeX, units), true values and the bounds of Ω_θ:
+    what :func:`auvctl.plots.parameter_estimates` draws, so no model file is loaded to
+    redraw it."""
+    true, belief = getattr(scenario, "true_params", None), getattr(scenario, "belief", None)
+    if true is None or belief is None:
+        return None
+    vehicle = true.vehicle
+    names = [list(th) for th in vehicle.theta_names]
+    lo, hi = belief.theta_bounds()
+    flat = [n for th in names for n in th]
+    return {"vehicle": vehicle.name, "names": names,
+            "tex": {n: vehicle.tex(n) for n in flat}, "unit": {n: vehicle.unit(n) for n in flat},
+            "true": [np.asarray(v, dtype=float).tolist() for v in lumped(true)],
+            "lo": [np.asarray(v, dtype=float).tolist() for v in lo],
+            "hi": [np.asarray(v, dtype=float).tolist() for v in hi]}
+
+
+def case_layout(results: Sequence, config: dict | None = None, reference=None,
+                learning: Sequence = (), command: str | None = None) -> Layout:
     """The :class:`Layout` of one case's runs (see :func:`case_dataset`)."""
     results = list(results)
     if not results:
@@ -546,16 +891,36 @@ def case_layout(results: Sequence, config: dict | None = None, reference=None) -
     def slot(r):
         return (ctrl.index(r.controller), its.index(int(r.iteration)))
 
+    # A learning controller's trial 0 that is its base law's run (LARC-0 = DIARC) is
+    # stored once: its slot stays empty and learning_json names the run it equals.
+    learners = {}
+    for r in results:
+        col = Column.of(r)
+        if col.learns:
+            learners.setdefault(r.controller, {"base": col.base, "method": col.method,
+                                               "trial0": None})
+    stored = []
+    for r in results:
+        col = Column.of(r)
+        same = next((o for o in results if col.learns and col.iteration == 0
+                     and not Column.of(o).learns and o.controller == col.base
+                     and int(o.iteration) == 0 and _same_series(o, r)), None)
+        if same is not None:
+            learners[r.controller]["trial0"] = same.controller
+        else:
+            stored.append(r)
     variables = []
     for name, (dim, comps, units, long) in SIGNALS.items():
         coords[dim] = (np.array(comps), {})
         variables.append((name, dims + (dim,), {"units": units, "long_name": long},
-                          [(slot(r), getattr(r, name)) for r in results]))
+                          [(slot(r), getattr(r, name)) for r in stored]))
     names = list(dict.fromkeys(k for r in results for k in (r.internals or {})))
     for name in names:
-        blocks = [(slot(r), np.asarray(r.internals[name])) for r in results
+        blocks = [(slot(r), np.asarray(r.internals[name])) for r in stored
                   if name in (r.internals or {})]
-        coords[f"{name}_index"] = (np.arange(blocks[0][1].shape[1], dtype=np.int64), {})
+        width = np.asarray(next(r.internals[name] for r in results
+                                if name in (r.internals or {}))).shape[1]
+        coords[f"{name}_index"] = (np.arange(width, dtype=np.int64), {})
         variables.append((f"internal_{name}", dims + (f"{name}_index",),
                           {"long_name": f"controller internal {name}"}, blocks))
     ref = (np.asarray(scenario.trajectory.position(t)) if reference is None
@@ -564,6 +929,35 @@ def case_layout(results: Sequence, config: dict | None = None, reference=None) -
     variables.append(("reference", ("time", "position_axis"),
                       {"units": "m", "long_name": "original reference eta_1d(t)"},
                       [((slice(None), slice(None)), ref)]))
+    learning = [lrn for lrn in learning if lrn.trials and lrn.trials[0].controller in ctrl]
+    if learning:
+        coords["path_axis"] = (np.array(PATH_AXES), {})
+        variables.append(("ilc_shift", dims + ("path_axis",),
+                          {"units": "m", "long_name": "learned shift eta_ILC = (s, h, e) each "
+                           "trial ran with, path frame (along, cross, vertical); the "
+                           "start-up blend is not included"},
+                          [(slot(tr), np.asarray(u)[:, :3]) for lrn in learning
+                           for tr, u in zip(lrn.trials, lrn.inputs, strict=True)]))
+        ff_every = {int(lrn.info.get("feedforward_every", 1)) for lrn in learning}
+        ff_len = {len(lrn.feedforward) for lrn in learning}
+        if len(ff_every) == 1 and len(ff_len) == 1:
+            every, n = ff_every.pop(), ff_len.pop()
+            coords["feedforward_time"] = (np.arange(n) * scenario.dt * every,
+                                          {"units": "s", "long_name": "time of the learned "
+                                           "shift for the next trial"})
+            variables.append(("ilc_feedforward", ("controller", "feedforward_time",
+                                                  "path_axis"),
+                              {"units": "m", "long_name": "learned shift for the next trial "
+                               "(auvctl simulate --ilc-init DIR resumes from it)"},
+                              [((ctrl.index(lrn.trials[0].controller),),
+                                np.asarray(lrn.feedforward)) for lrn in learning]))
+        for lrn in learning:
+            rec = learners.setdefault(lrn.trials[0].controller, {"trial0": None})
+            rec.update(base=lrn.base, method=lrn.info.get("method"),
+                       next_iteration=int(lrn.trials[-1].iteration) + 1,
+                       feedforward_every=int(lrn.info.get("feedforward_every", 1)),
+                       startup_blend=lrn.info.get("startup_blend"),
+                       config=lrn.config.to_dict() if hasattr(lrn.config, "to_dict") else None)
     coords["axis"] = (np.array(AXES), {})
     mae, mse = _metrics_arrays(results, ctrl, its)
     unit = "m (x, y, z), deg (theta, psi)"
@@ -583,9 +977,14 @@ def case_layout(results: Sequence, config: dict | None = None, reference=None) -
         ("saturation", ("controller", "iteration", "input"),
          {"long_name": "fraction of samples with the input on a limit"}, [(whole, sat)])]
     every = int(results[0].info.get("log_every", 1))
+    theta = _theta_record(scenario)
     attrs = {
-        "title": f"auvctl run: {scenario.name}", "case": scenario.name,
+        "title": f"auvctl run: {scenario.name}", "format": LAYOUT_FORMAT,
+        "format_version": LAYOUT_VERSION,
+        "command": str(command or (config or {}).get("command", "") or ""),
+        "case": scenario.name,
         "trajectory": scenario.trajectory.name, "disturbance": scenario.disturbance.name,
+        "vehicle": scenario.vehicle.name,
         "paper_table": paper_table_key(scenario) or "", "dt": scenario.dt,
         "duration": scenario.duration, "log_every": every, "log_dt": every * scenario.dt,
         "n_steps": int(results[0].info.get("n_steps", scenario.n_steps)),
@@ -595,20 +994,28 @@ def case_layout(results: Sequence, config: dict | None = None, reference=None) -
         "auvctl_version": __version__,
         "scenario_json": to_json(scenario.to_dict()),
         "config_json": to_json(config or {}),
+        "learning_json": to_json(learners),
+        "theta_json": to_json(theta) if theta is not None else "",
     }
     return Layout(coords=coords, variables=variables, attrs=attrs)
 
 
-def case_dataset(results: Sequence, config: dict | None = None, reference=None):
+def case_dataset(results: Sequence, config: dict | None = None, reference=None,
+                 learning: Sequence = (), command: str | None = None):
     """One case's runs as an :class:`xarray.Dataset`.
 
     Dimensions ``controller`` × ``iteration`` × ``time`` (and one per signal's components):
     variables ``state``, ``tau``, ``errors``, ``nu_d``, each controller internal as
     ``internal_<name>``, ``reference`` (η_1d at the stored times), and the metrics taken from
     every sample (``mae``, ``mse`` per axis; ``total_mae``, ``total_mse``; ``saturation``).
-    Slots a controller did not run (ISMC's learning iterations) are NaN. The configuration
+    With ``learning`` (ILCResults among ``results``): ``ilc_shift`` (the learned shift of
+    every trial, path frame) and ``ilc_feedforward`` (the shift for the next trial, on its own
+    time ``feedforward_time``). Slots a controller did not run (ISMC's learning iterations)
+    are NaN, and so is a learning controller's trial 0 when it equals its base law's run bit
+    for bit (``learning_json`` names that run under ``trial0``). The configuration
     (``config.json``'s content and the scenario) is in the attributes, flat keys for the
-    common ones and the whole as JSON (``config_json``, ``scenario_json``).
+    common ones and the whole as JSON (``config_json``, ``scenario_json``, ``learning_json``,
+    ``theta_json``: the vehicle's θ entries with their true values and bounds).
 
     Parameters
     ----------
@@ -618,8 +1025,12 @@ def case_dataset(results: Sequence, config: dict | None = None, reference=None):
         From :func:`make_config`.
     reference : (n, 3) array, optional
         The reference at the stored times; default from the scenario's trajectory.
+    learning : sequence of ILCResult, optional
+    command : str, optional
+        The command that wrote it (the figure set ``auvctl plot`` redraws); default
+        ``config["command"]``.
     """
-    return to_xarray(case_layout(results, config, reference))
+    return to_xarray(case_layout(results, config, reference, learning, command))
 
 
 def write_netcdf(path, data) -> Path:
@@ -645,64 +1056,203 @@ def read_dataset(path):
 
     path = Path(path)
     if not path.is_file():
-        raise FieldError("path", str(path), "does not exist", "read_dataset")
-    with xr.open_dataset(path, engine="netcdf4") as ds:
+        why = old_npz_message(path.parent) if path.name == TIMESERIES_FILE else None
+        raise FieldError("path", str(path), why or "does not exist", "read_dataset")
+    with xr.open_dataset(path, engine="netcdf4", decode_timedelta=False) as ds:
         return ds.load()
 
 
-def dataset_runs(ds) -> list:
-    """The runs stored in a case dataset as :class:`StoredRun` (slots left NaN skipped)."""
-    scenario = json.loads(ds.attrs.get("scenario_json", "{}"))
-    t = ds["time"].values
-    t_start = float(ds.attrs.get("t_start", 100.0))
-    internals = [v for v in ds.data_vars if v.startswith("internal_")]
-    runs = []
-    for c in ds["controller"].values:
-        for it in ds["iteration"].values:
-            sel = {"controller": c, "iteration": it}
-            state = ds["state"].sel(sel).values
-            if np.all(np.isnan(state)):
+class _LayoutSource:
+    """Reads a :class:`Layout` in memory as the readers read a file: per-run blocks by
+    slot, whole variables materialised."""
+
+    def __init__(self, layout: Layout) -> None:
+        self.attrs = dict(layout.attrs)
+        self.layout = layout
+        self.coords = {k: np.asarray(v) for k, (v, _) in layout.coords.items()}
+        self.vars = {name: (dims, blocks) for name, dims, _, blocks in layout.variables}
+
+    def names(self):
+        return list(self.vars)
+
+    def run(self, name, i, j):
+        for index, block in self.vars[name][1]:
+            if index == (i, j):
+                return np.asarray(block)
+        return None
+
+    def array(self, name):
+        dims, blocks = self.vars[name]
+        a = np.full(self.layout.shape(dims), np.nan)
+        for index, block in blocks:
+            a[index] = block
+        return a
+
+
+class _DatasetSource:
+    """Reads an :class:`xarray.Dataset` of :func:`case_dataset`."""
+
+    def __init__(self, ds) -> None:
+        self.ds = ds
+        self.attrs = dict(ds.attrs)
+        self.coords = {k: np.asarray(ds[k].values) for k in ds.coords}
+        self._cache = {}
+
+    def names(self):
+        return list(self.ds.data_vars)
+
+    def array(self, name):
+        if name not in self._cache:
+            self._cache[name] = np.asarray(self.ds[name].values)
+        return self._cache[name]
+
+    def run(self, name, i, j):
+        a = self.array(name)[i, j]
+        return None if np.all(np.isnan(a)) else a
+
+
+def _json_attr(src, key, default):
+    text = src.attrs.get(key) or ""
+    return json.loads(text) if text else default
+
+
+def _stored(src) -> tuple:
+    """(runs, learning) of a source (:class:`_LayoutSource`, :class:`_DatasetSource`)."""
+    scenario = _json_attr(src, "scenario_json", {})
+    learners = _json_attr(src, "learning_json", {})
+    t = src.coords["time"]
+    t_start = float(src.attrs.get("t_start", 100.0))
+    every = int(src.attrs.get("log_every", 1))
+    internals = [v for v in src.names() if v.startswith("internal_")]
+    ctrl = [str(c) for c in src.coords["controller"]]
+    its = [int(i) for i in src.coords["iteration"]]
+    mae, mse = src.array("mae"), src.array("mse")
+    tot_mae, tot_mse, sat = src.array("total_mae"), src.array("total_mse"), \
+        src.array("saturation")
+    shift = "ilc_shift" in src.names()
+    runs, by_slot = [], {}
+
+    def series(i, j):
+        state = src.run("state", i, j)
+        if state is None:
+            return None
+        return {"state": state, "tau": src.run("tau", i, j), "errors": src.run("errors", i, j),
+                "nu_d": src.run("nu_d", i, j),
+                "internals": {v[len("internal_"):]: a for v in internals
+                              if (a := src.run(v, i, j)) is not None}}
+
+    for i, c in enumerate(ctrl):
+        for j, it in enumerate(its):
+            data = series(i, j)
+            rec = learners.get(c)
+            if data is None and rec and it == 0 and rec.get("trial0") in ctrl:
+                data = series(ctrl.index(rec["trial0"]), j)       # LARC-0 = its base's run
+            if data is None:
                 continue
-            mae, mse = ds["mae"].sel(sel).values, ds["mse"].sel(sel).values
-            metrics = None if np.all(np.isnan(mae)) else Metrics(
-                mae=dict(zip(AXES, map(float, mae), strict=True)),
-                mse=dict(zip(AXES, map(float, mse), strict=True)),
-                total_mae=float(ds["total_mae"].sel(sel)),
-                total_mse=float(ds["total_mse"].sel(sel)), t_start=t_start)
-            ints = {}
-            for v in internals:
-                a = ds[v].sel(sel).values
-                if not np.all(np.isnan(a)):
-                    ints[v[len("internal_"):]] = a
-            runs.append(StoredRun(
-                controller=str(c), iteration=int(it), t=t, state=state,
-                tau=ds["tau"].sel(sel).values, errors=ds["errors"].sel(sel).values,
-                nu_d=ds["nu_d"].sel(sel).values, internals=ints, metrics=metrics,
-                scenario=scenario,
-                info={"log_every": int(ds.attrs.get("log_every", 1)),
-                      "saturation_fraction": [float(v) for v in
-                                              ds["saturation"].sel(sel).values]}))
-    return runs
+            metrics = None if np.all(np.isnan(mae[i, j])) else Metrics(
+                mae=dict(zip(AXES, map(float, mae[i, j]), strict=True)),
+                mse=dict(zip(AXES, map(float, mse[i, j]), strict=True)),
+                total_mae=float(tot_mae[i, j]), total_mse=float(tot_mse[i, j]),
+                t_start=t_start)
+            info = {"log_every": every, "n_steps": int(src.attrs.get("n_steps", len(t))),
+                    "saturation_fraction": [float(v) for v in sat[i, j]]}
+            if rec is not None:
+                info["learning"] = {"method": rec.get("method"), "base": rec.get("base")}
+                info["startup_blend"] = rec.get("startup_blend")
+            run = StoredRun(controller=c, iteration=int(it), t=t, metrics=metrics,
+                            scenario=scenario, info=info, **data)
+            runs.append(run)
+            by_slot[(i, j)] = run
+    learning = {}
+    for c, rec in learners.items():
+        if c not in ctrl or not shift:
+            continue
+        i = ctrl.index(c)
+        trials = [(j, by_slot[(i, j)]) for j in range(len(its)) if (i, j) in by_slot]
+        inputs = [src.run("ilc_shift", i, j) for j, _ in trials]
+        if not trials or any(u is None for u in inputs):
+            continue
+        ff_every = int(rec.get("feedforward_every", 1))
+        if "ilc_feedforward" in src.names():
+            ff_full = src.array("ilc_feedforward")[i]
+            step = every // ff_every if every % ff_every == 0 else 1
+            ff = ff_full[::step][:len(t)]
+        else:
+            ff_full, ff = None, np.full((len(t), 3), np.nan)
+        learning[c] = StoredLearning(
+            trials=[r for _, r in trials], inputs=inputs, feedforward=ff,
+            feedforward_full=ff_full, base=str(rec.get("base") or "diarc"), scenario=scenario,
+            info={**rec, "log_every": every})
+    return runs, learning
+
+
+def dataset_runs(ds) -> list:
+    """The runs stored in a case dataset as :class:`StoredRun` (slots left NaN skipped; a
+    learning controller's trial 0 stored as its base law's run is filled from it)."""
+    return _stored(_DatasetSource(ds))[0]
+
+
+def _stored_scenario(src, scenario: dict, reference) -> StoredScenario:
+    theta = _json_attr(src, "theta_json", None)
+    if not theta:
+        return StoredScenario(record=scenario, trajectory=reference)
+    vehicle = StoredVehicle(name=str(theta.get("vehicle", "paper")),
+                            theta_names=tuple(tuple(n) for n in theta["names"]),
+                            texs=dict(theta.get("tex") or {}),
+                            units=dict(theta.get("unit") or {}),
+                            truth=tuple(np.asarray(v, dtype=float) for v in theta["true"]))
+    belief = scenario.get("belief") or {}
+    return StoredScenario(
+        record=scenario, trajectory=reference, true_params=_StoredParams(vehicle),
+        belief=_StoredBelief(lo=tuple(np.asarray(v, dtype=float) for v in theta["lo"]),
+                             hi=tuple(np.asarray(v, dtype=float) for v in theta["hi"]),
+                             mode=belief.get("mode"), seed=belief.get("seed")))
+
+
+def _saved_case(src, config: dict, name: str, dataset=None) -> SavedCase:
+    runs, learning = _stored(src)
+    scenario = _json_attr(src, "scenario_json", {})
+    reference = src.array("reference")
+    command = str(src.attrs.get("command", "") or "") or str(
+        _json_attr(src, "config_json", {}).get("command", ""))     # a 0.3 file: its config
+    return SavedCase(name=str(src.attrs.get("case", name)), dataset=dataset, runs=runs,
+                     reference=reference, config=config, scenario=scenario,
+                     learning=learning, command=command,
+                     stored_scenario=_stored_scenario(src, scenario, reference))
+
+
+def layout_case(layout: Layout, config: dict | None = None) -> SavedCase:
+    """A :class:`Layout` read as :func:`read_case` reads its file (no file, no xarray): what
+    the writers draw from, so the figures they write are those ``auvctl plot`` redraws."""
+    return _saved_case(_LayoutSource(layout), config or {}, str(layout.attrs.get("case")))
 
 
 def read_case(folder) -> SavedCase:
-    """A case folder written by :func:`save_case`, read back without simulating."""
+    """A folder written by :func:`save_case` or :func:`save_run` (``auvctl reproduce``'s case
+    folders, ``auvctl simulate --out``), read back without simulating or loading any model
+    file. A folder of NPZ time series (auvctl 0.3) is refused in one line saying how to re-run
+    it."""
     folder = Path(folder)
+    old = old_npz_message(folder)
+    if old:
+        raise FieldError("folder", str(folder), old, "read_case")
     ds = read_dataset(folder / TIMESERIES_FILE)
     cfg_path = folder / "config.json"
-    config = load_config(cfg_path) if cfg_path.is_file() else {}
-    scenario = json.loads(ds.attrs.get("scenario_json", "{}"))
-    return SavedCase(name=str(ds.attrs.get("case", folder.name)), dataset=ds,
-                     runs=dataset_runs(ds), reference=ds["reference"].values, config=config,
-                     scenario=scenario)
+    try:           # as saved: building its RunSpec would import a model file it names
+        config = json.loads(cfg_path.read_text(encoding="utf-8")) if cfg_path.is_file() else {}
+    except (OSError, ValueError):
+        config = {}
+    return _saved_case(_DatasetSource(ds), config, folder.name, dataset=ds)
 
 
 def case_figures(case, learning=None, lazy: bool = False) -> dict:
-    """The figures of one case (:func:`auvctl.plots.paper_figures`, ``lazy`` passed on)
-    from its runs — live results (a :class:`~auvctl.reproduce.CaseRun`) or a
-    :class:`SavedCase` read back."""
+    """The figures of one case of ``auvctl reproduce`` (:func:`auvctl.plots.paper_figures`,
+    ``lazy`` passed on) from its runs — live results (a :class:`~auvctl.reproduce.CaseRun`)
+    or a :class:`SavedCase` read back."""
     if isinstance(case, SavedCase):
         runs, scenario, reference, name = case.runs, case.scenario, case.reference, case.name
+        if learning is None and case.learning:
+            learning = next(iter(case.learning.values()))
     else:
         runs, scenario, reference, name = (case.results, case.scenario, None,
                                            case.scenario.name)
@@ -721,6 +1271,27 @@ def case_figures(case, learning=None, lazy: bool = False) -> dict:
                                learning=learning, others=others, paper=paper, lazy=lazy)
 
 
+def run_figures(case: SavedCase, lazy: bool = False) -> dict:
+    """The figures of a run folder (``auvctl simulate --out``, :func:`save_run`):
+    :func:`auvctl.plots.standard_figures` of the runs (of a learning controller its first
+    learning trial and its last), and per learning run its learning curve and learned
+    signals (zero-argument callables with ``lazy``)."""
+    figs = dict(plots.standard_figures(_figure_results(case.runs), case.stored_scenario))
+    for lrn in case.learning.values():
+        for stem, draw in (("learning_curve", plots.learning_curve),
+                           ("learned_signals", plots.learned_signals)):
+            figs[stem] = functools.partial(draw, lrn) if lazy else draw(lrn)
+    return figs
+
+
+def folder_figures(case: SavedCase, lazy: bool = False) -> dict:
+    """The figures of a saved folder, the set of the command that wrote it: the paper's
+    figures for ``auvctl reproduce`` (:func:`case_figures`), else :func:`run_figures`."""
+    if case.command == "reproduce":
+        return case_figures(case, lazy=lazy)
+    return run_figures(case, lazy=lazy)
+
+
 def _column_name(r) -> str:
     return Column.of(r).label
 
@@ -731,24 +1302,28 @@ def save_case(out_dir, case, config: dict, figures: bool = True, dpi: int = 110)
     ``metrics.json`` and ``config.json`` (last). ``case`` is a
     :class:`~auvctl.reproduce.CaseRun`. Returns the paths written."""
     results = list(case.results)
+    learning = [case.learning] if getattr(case, "learning", None) is not None else []
+    layout = case_layout(results, config, learning=learning, command="reproduce")
     payloads = []
     if figures:
-        payloads += figure_payloads(case_figures(case, case.learning, lazy=True), dpi)
+        payloads += figure_payloads(folder_figures(layout_case(layout, config), lazy=True),
+                                    dpi)
     spec = config.get("spec")
     spec = RunSpec.from_dict(spec) if isinstance(spec, dict) else spec
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    written = [write_netcdf(out_dir / TIMESERIES_FILE, case_layout(results, config))]
+    written = [write_netcdf(out_dir / TIMESERIES_FILE, layout)]
     payloads.append(("metrics.json", to_json(summary(results, spec), indent=1) + "\n"))
     payloads.append(("config.json", to_json(config, indent=1) + "\n"))
     return written + write_payloads(out_dir, payloads)
 
 
 def replot_case(folder, dpi: int = 110) -> list:
-    """Redraw a saved case's figures from its ``timeseries.nc`` (no simulation); returns
-    the PNG paths written."""
-    return write_payloads(folder, figure_payloads(case_figures(read_case(folder), lazy=True),
-                                                  dpi))
+    """Redraw a saved folder's figures (a reproduce case folder or a simulate folder) from
+    its ``timeseries.nc`` (no simulation, no model file loaded); returns the PNG paths
+    written."""
+    return write_payloads(folder, figure_payloads(folder_figures(read_case(folder),
+                                                                 lazy=True), dpi))
 
 
 # --------------------------------------------------------------------------- ILC certificate

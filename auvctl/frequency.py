@@ -60,6 +60,13 @@ TRIM_DURATION = 400.0                # s of undisturbed trim run before linearis
 AVG_EVERY = 50                       # samples between the states of an averaged model
 AVG_SPAN = 2 * math.pi / 0.1         # s: one period of the paper's slowest disturbance line
 PHASOR_T0 = 100.0                    # s: start of the window of the 0.3 rad/s phasor
+# Signal names of the python-control systems built here: the 9 inputs of the linearised
+# step are the held shift η_ILC = (s, h, e) along/cross/vertical and its first and second
+# time derivatives (simulator.N_ILC); the outputs are the path-frame position error η_1e.
+SHIFT_NAMES = tuple(f"U_{a}" for a in AXES)                                  # C(jω)'s inputs
+INPUT_NAMES = SHIFT_NAMES + tuple(f"U_dot_{a}" for a in AXES) + tuple(
+    f"U_ddot_{a}" for a in AXES)                                             # ss()'s inputs
+OUTPUT_NAMES = tuple(f"{e}_{a}" for e, a in zip(("x_e", "y_e", "z_e"), AXES, strict=True))
 
 
 def deviation_groups(vehicle) -> dict:
@@ -289,9 +296,22 @@ class Linearization:
         return c
 
     def ss(self):
-        """``control.StateSpace`` (discrete, dt) from the 9 ILC channels to η_1e (3)."""
+        """``control.StateSpace`` (discrete, dt) from the 9 ILC channels to η_1e (3).
+
+        Inputs :data:`INPUT_NAMES` (``U_along``, ``U_cross``, ``U_vertical``, then
+        ``U_dot_*`` and ``U_ddot_*``: the shift and its derivatives), outputs
+        :data:`OUTPUT_NAMES` (``x_e_along``, ``y_e_cross``, ``z_e_vertical``, m).
+        """
         import control
-        return control.ss(self.A, self.B, self.Cm, np.zeros((3, 9)), self.dt)
+        return control.ss(self.A, self.B, self.Cm, np.zeros((3, 9)), self.dt,
+                          inputs=list(INPUT_NAMES), outputs=list(OUTPUT_NAMES),
+                          name=f"C_{self.controller}_{self.trim}")
+
+    def __repr__(self) -> str:
+        return (f"Linearization({self.controller} about the {self.trim} trim, belief "
+                f"{self.draw!r}, t_lin = {self.t_lin:g} s, dt = {self.dt:g} s, A "
+                f"{self.A.shape[0]}x{self.A.shape[1]}, B {self.B.shape[0]}x{self.B.shape[1]}; "
+                ".ss(), .frd(omega), .response(omega))")
 
     def response(self, omega) -> np.ndarray:
         """C(jω) of the shift with its derivatives, shape (nω, 3, 3):
@@ -323,7 +343,9 @@ class Linearization:
         """``control.FrequencyResponseData`` of C(jω) (3×3) on ``omega`` (rad/s)."""
         import control
         H = self.response(omega)
-        return control.frd(np.transpose(H, (1, 2, 0)), np.asarray(omega, dtype=float))
+        return control.frd(np.transpose(H, (1, 2, 0)), np.asarray(omega, dtype=float),
+                           inputs=list(SHIFT_NAMES), outputs=list(OUTPUT_NAMES),
+                           name=f"C_{self.controller}_{self.trim}")
 
     def poles(self) -> np.ndarray:
         return np.linalg.eigvals(self.A)
@@ -478,15 +500,24 @@ class Certificate:
     def margin(self) -> float:
         return 1.0 - self.sup
 
-    def plot(self, kind: str = "bound", **kw):
-        """Draw the certificate: ``"bound"`` (:func:`auvctl.plots.convergence_bound`) or
-        ``"nyquist"`` (:func:`auvctl.plots.nyquist_disc`)."""
+    def plot(self, kind: str = "ilc_certificate_bound", **kw):
+        """Draw the certificate, ``kind`` named as the files: ``"ilc_certificate_bound"``
+        (:func:`auvctl.plots.convergence_bound`) or ``"ilc_certificate_nyquist"``
+        (:func:`auvctl.plots.nyquist_disc`); "bound" and "nyquist" are deprecated."""
         from . import plots  # presentation, imported only to draw
-        if kind == "bound":
-            return plots.convergence_bound(self, **kw)
-        if kind == "nyquist":
-            return plots.nyquist_disc(self, **kw)
-        raise FieldError("kind", kind, "allowed: bound, nyquist", "Certificate.plot")
+        return plots.draw("Certificate", self, kind, **kw)
+
+    def __repr__(self) -> str:
+        worst = max(self.entries, key=lambda e: e["sup"]) if self.entries else None
+        at = (f" at {worst['controller']}/{worst['trim']}/{worst['axis']}, "
+              f"ω = {worst['omega_peak']:.3g} rad/s" if worst else "")
+        laws = sorted({e["controller"] for e in self.entries})
+        return (f"Certificate({'holds' if self.holds else 'DOES NOT HOLD'}: sup "
+                f"{self.sup:.4f} {'<' if self.holds else '>='} {self.required:g}{at}; "
+                f"{self.scenario}, L = "
+                f"{self.learning_filter or tuple(self.gains)}, Q order {self.order} "
+                f"{self.cutoff_hz:g} Hz, laws {', '.join(laws)}, {len(self.entries)} entries; "
+                ".format(), .to_dict())")
 
     def entry(self, controller: str, trim: str, axis: str) -> dict:
         for e in self.entries:
@@ -662,7 +693,9 @@ def empirical_response(trim: str = "helix", controller="ismc", scenario=None,
                                 noverlap=0, detrend=False)
             # scipy's csd(x, y) is conj(X)·Y, so Pxy / Pxx = Y / X
             H[i, j] = pxy[idx] / pxx[idx]
-    return control.frd(H, 2 * np.pi * freqs)
+    return control.frd(H, 2 * np.pi * freqs, inputs=list(SHIFT_NAMES),
+                       outputs=list(OUTPUT_NAMES),
+                       name=f"C_measured_{getattr(controller, 'name', controller)}_{trim}")
 
 
 def phasor(t, errors, omega0: float = OMEGA_DIST, t0: float = PHASOR_T0) -> np.ndarray:
@@ -742,7 +775,8 @@ def agreement(pred: float, meas: float, rel: float = 0.10, abs_small: float = 0.
     return abs(meas - pred) <= tol
 
 
-__all__ = ["OMEGA_DIST", "AXES", "TRIMS", "deviation_groups", "certificate", "design_defaults",
+__all__ = ["OMEGA_DIST", "AXES", "TRIMS", "SHIFT_NAMES", "INPUT_NAMES", "OUTPUT_NAMES",
+           "deviation_groups", "certificate", "design_defaults",
            "q_sos", "q_gain",
            "default_grid", "trim_trajectory", "trim_scenario", "Draw", "uncertainty_set",
            "Linearization", "linearize", "responses", "bounds", "Certificate", "certify",

@@ -3,7 +3,9 @@
 Errors: x_e, y_e, z_e are the along-track, cross-track and vertical components of
 η_1e = R(θ_d, ψ_d)ᵀ(η_1 − η_1d) (Eq. 5) against the *original* reference; θ_e, ψ_e follow Eq. 9,
 wrapped to (−180°, 180°]. Samples with t ≥ ``t_start`` (100 s) count. Positions in m, angles
-in degrees. Totals are plain sums over the five axes.
+in degrees. Totals are plain sums over the five axes (the paper's metric: metres plus degrees);
+the two subtotals keep the units apart: position = x_e + y_e + z_e [m], angle = θ_e + ψ_e
+[deg] (:func:`subtotals`, the one place they are computed).
 """
 
 from __future__ import annotations
@@ -15,7 +17,48 @@ import numpy as np
 from .errors import FieldError, check_number
 
 AXES = ("x", "y", "z", "theta", "psi")
+POSITION_AXES = AXES[:3]     # m
+ANGLE_AXES = AXES[3:]        # deg
+# subtotal name -> the axes it sums (positions in m, angles in degrees)
+SUBTOTALS = (("position", POSITION_AXES), ("angle", ANGLE_AXES))
+SUBTOTAL_KEYS = ("position_mae", "angle_mae", "position_mse", "angle_mse")
 T_START = 100.0
+
+
+def _sum_axes(values, axes):
+    out = values[axes[0]]
+    for a in axes[1:]:
+        out = out + values[a]
+    return out if isinstance(out, np.ndarray) else float(out)
+
+
+def subtotals(mae, mse=None) -> dict:
+    """``position_mae``, ``angle_mae``, ``position_mse``, ``angle_mse`` from per-axis values
+    (mappings axis -> value, floats or arrays): position = x + y + z (m, m²), angle =
+    θ + ψ (deg, deg²), summed in that order. Without ``mse``, the MAE subtotals only."""
+    out = {}
+    for kind, values in (("mae", mae), ("mse", mse)):
+        if values is not None:
+            for name, axes in SUBTOTALS:
+                out[f"{name}_{kind}"] = _sum_axes(values, axes)
+    return {k: out[k] for k in SUBTOTAL_KEYS if k in out}
+
+
+def with_subtotals(doc: dict | None) -> dict | None:
+    """A metrics dict (``mae``, ``mse`` per axis, ``total_mae``, ``total_mse``, as
+    :meth:`Metrics.to_dict` or the paper's tables give it) with the subtotals beside the
+    totals: mae, mse, total_mae, position_mae, angle_mae, total_mse, position_mse, angle_mse
+    (other keys kept after them). None stays None."""
+    if doc is None:
+        return None
+    sub = subtotals(doc["mae"], doc["mse"])
+    out = {"mae": doc["mae"], "mse": doc["mse"]}
+    for kind in ("mae", "mse"):
+        out[f"total_{kind}"] = doc[f"total_{kind}"]
+        for name, _ in SUBTOTALS:
+            out[f"{name}_{kind}"] = sub[f"{name}_{kind}"]
+    out.update({k: v for k, v in doc.items() if k not in out})
+    return out
 
 
 @dataclass(frozen=True)
@@ -26,9 +69,31 @@ class Metrics:
     total_mse: float
     t_start: float = T_START
 
+    @property
+    def position_mae(self) -> float:
+        """MAE(x_e) + MAE(y_e) + MAE(z_e), m."""
+        return subtotals(self.mae, self.mse)["position_mae"]
+
+    @property
+    def angle_mae(self) -> float:
+        """MAE(θ_e) + MAE(ψ_e), deg."""
+        return subtotals(self.mae, self.mse)["angle_mae"]
+
+    @property
+    def position_mse(self) -> float:
+        """MSE(x_e) + MSE(y_e) + MSE(z_e), m²."""
+        return subtotals(self.mae, self.mse)["position_mse"]
+
+    @property
+    def angle_mse(self) -> float:
+        """MSE(θ_e) + MSE(ψ_e), deg²."""
+        return subtotals(self.mae, self.mse)["angle_mse"]
+
     def to_dict(self) -> dict:
-        return {"mae": dict(self.mae), "mse": dict(self.mse),
-                "total_mae": self.total_mae, "total_mse": self.total_mse}
+        """mae, mse per axis; total_mae, position_mae, angle_mae; total_mse, position_mse,
+        angle_mse (:func:`with_subtotals`)."""
+        return with_subtotals({"mae": dict(self.mae), "mse": dict(self.mse),
+                               "total_mae": self.total_mae, "total_mse": self.total_mse})
 
 
 def wrap_deg(a):

@@ -23,9 +23,10 @@ trial 0 is the base law alone and, when that law is also a column (the same conf
 DIARC), is that column's run (bit-identical, one simulation saved).
 
 Start-up: with ``startup_blend=True`` (the default) every run of every controller starts
-through the same start-up blend (:mod:`auvctl.startup`): the initial path error η_1e(0) is
-removed smoothly over ``startup_time`` (30 s) through the held path-frame shift, so each law
-starts with zero adjusted position error. It is never applied to a paper case's start
+through the same start-up blend (:mod:`auvctl.startup`): the cross-track and vertical
+components of the initial path error η_1e(0) are removed smoothly over ``startup_time``
+(30 s) through the held path-frame shift, so each law starts with zero LOS angles; the
+along-track error is left to the surge law. It is never applied to a paper case's start
 (the samples' offsets make the start off the paper's).
 
 Outcomes, kept apart:
@@ -125,6 +126,15 @@ def _base_from_payload(payload: bytes) -> tuple:
 def classify(t: np.ndarray, errors: np.ndarray, limit: float = DIVERGED_M,
              after: float = DIVERGED_AFTER) -> dict:
     """Whether a finished run diverged: |η_1e| > ``limit`` at any sample with t ≥ ``after``.
+
+    The criterion is on the position error only, against the original reference (the
+    start-up blend is gone long before), in the metrics' window (the start-up transient does
+    not count). The outcome is bimodal, and the 5-m default sits in the gap: in the study of
+    ``benchmarks/bench_seeds.py`` (helical dive, Disturbance 1, seeds 0-9 × 100 samples,
+    blend on) the largest |η_1e| after 100 s of a run on the path was 0.69 m (DIARC) and the
+    smallest of a run off it 106 m (ISMC); each of those 15 diverged runs tumbled (|θ| beyond
+    π/2, once only at t = 453 s) and ended at least 33 m off the path, so "beyond 5 m at the
+    end" would count the same runs there.
 
     Parameters
     ----------
@@ -407,12 +417,25 @@ class MonteCarloResult:
         return tuple(Column.parse(c, tuple(LEARNING), lrn.get("base"), lrn.get("method"))
                      for c in self.controllers)
 
-    def plot(self, kind: str = "box", **kw):
-        """Draw the study (:func:`auvctl.plots.montecarlo_box`; ``kind`` "box")."""
-        if kind != "box":
-            raise FieldError("kind", kind, "allowed: box", "MonteCarloResult.plot")
+    def __repr__(self) -> str:
+        """Short: the study, each column's median total MAE and its failed and diverged
+        counts (the samples: :meth:`to_xarray`)."""
+        parts = []
+        for col in self.columns[:6]:
+            s = self.summary.get(col.key) or {}
+            med = (s.get("total_mae") or {}).get("median", float("nan"))
+            bad = [f"{s[k]} {k}" for k in ("failed", "diverged") if s.get(k)]
+            parts.append(f"{col.label} {med:.4g}" + (f" ({', '.join(bad)})" if bad else ""))
+        more = f", +{len(self.controllers) - 6} more" if len(self.controllers) > 6 else ""
+        return (f"MonteCarloResult({self.runs} samples of {self.scenario.label}, seed "
+                f"{self.seed}; median total MAE: {', '.join(parts)}{more}; .to_xarray() for "
+                "the samples)")
+
+    def plot(self, kind: str = "montecarlo_box", **kw):
+        """Draw the study (:func:`auvctl.plots.montecarlo_box`; ``kind`` "montecarlo_box",
+        named as the file; "box" is deprecated)."""
         from . import plots  # presentation, imported only to draw
-        return plots.montecarlo_box(self, **kw)
+        return plots.draw("MonteCarloResult", self, kind, **kw)
 
     def to_xarray(self):
         """The per-sample results as an ``xarray.Dataset`` with dimensions ``sample``,

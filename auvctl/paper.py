@@ -11,6 +11,7 @@ from functools import lru_cache
 from importlib import resources
 
 from .columns import LEARNING, PAPER_BASE, Column
+from .metrics import SUBTOTAL_KEYS, with_subtotals
 from .params import AUVParams
 from .scenarios import PAPER_INITIAL
 
@@ -33,9 +34,20 @@ def case_label(name: str) -> str:
 def paper_tables() -> dict:
     """Tables 1–4 of the paper (``auvctl/data/paper_tables.json``): per table and column
     (``"LARC"``, ``"DIARC"``, ``"ISMC"``; Table 4 ``"LARC-1"``, ``"LARC-2"``) the ``mae`` and
-    ``mse`` per axis and the totals."""
+    ``mse`` per axis and the totals as published, with the subtotals (position_mae, angle_mae,
+    position_mse, angle_mse) summed from the published per-axis values
+    (:func:`auvctl.metrics.with_subtotals`; the paper gives none)."""
     text = resources.files("auvctl").joinpath("data/paper_tables.json").read_text("utf-8")
-    return json.loads(text)
+    doc = json.loads(text)
+    return {key: table if key == "meta" else {c: _published(m) for c, m in table.items()}
+            for key, table in doc.items()}
+
+
+def _published(column: dict) -> dict:
+    # sums of values given to 4 decimals are exact to 4 decimals: printed without the binary
+    # rounding noise of the sum
+    out = with_subtotals(column)
+    return {k: round(v, 4) if k in SUBTOTAL_KEYS else v for k, v in out.items()}
 
 
 def paper_case(scenario) -> str | None:

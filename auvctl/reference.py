@@ -11,14 +11,25 @@ function fails, returns the wrong shape, or the path is not trackable) names the
 
 from __future__ import annotations
 
+import math
 from typing import Callable
 
 import casadi as ca
 import numpy as np
 
-from .errors import FieldError, check_number
+from .errors import FieldError, check_number, numpy_on_casadi, user_code_error
 
 MAX_PITCH_DEG = 30.0  # Assumption 1
+def _components(out) -> list | None:
+    """The three outputs of a trajectory function: a tuple or list, a numpy array of 3, or a
+    3-element CasADi column; None when it is none of these."""
+    if isinstance(out, (tuple, list)):
+        return list(out)
+    if isinstance(out, np.ndarray) and out.size == 3:
+        return list(out.ravel())
+    if isinstance(out, (ca.SX, ca.MX, ca.DM)) and out.numel() == 3:
+        return [out[i] for i in range(3)]
+    return None
 
 
 def piecewise(t, breaks, pieces):
@@ -72,22 +83,29 @@ class Trajectory:
         t = ca.SX.sym("t")
         what = f"trajectory function {_function_name(func)}"
         try:
-            out = func(t)
+            with numpy_on_casadi():
+                out = func(t)
         except Exception as exc:  # user code: report which function failed and why
-            raise FieldError("trajectory", name, f"{what} raised {type(exc).__name__}: {exc}",
-                             "Trajectory") from exc
-        if not isinstance(out, (tuple, list)) or len(out) != 3:
+            raise FieldError("trajectory", name, f"{what} {user_code_error(exc)}",
+                             "Trajectory") from None
+        parts = _components(out)
+        if parts is None or len(parts) != 3:
             n = len(out) if hasattr(out, "__len__") else "?"
             raise FieldError("trajectory", name, f"{what} must return (x_d, y_d, z_d), got "
                              f"{type(out).__name__} of length {n}", "Trajectory")
         try:
-            pos = ca.vertcat(*[ca.SX(o) for o in out])
+            pos = ca.vertcat(*[ca.SX(o) for o in parts])
         except Exception as exc:
             raise FieldError("trajectory", name, f"{what} must return CasADi expressions or "
-                             f"numbers: {exc}", "Trajectory") from exc
+                             f"numbers: {' '.join(str(exc).split())}", "Trajectory") from None
         if pos.shape != (3, 1):
             raise FieldError("trajectory", name, f"{what} must return three scalars, got shape "
                              f"{pos.shape}", "Trajectory")
+        for i, axis in enumerate("xyz"):        # math.sin(t), float(t): NaN, not an expression
+            if pos[i].is_constant() and math.isnan(float(pos[i])):
+                raise FieldError("trajectory", name, f"{what} gives {axis}_d = NaN for the "
+                                 "CasADi time symbol: math functions (math.sin ...) and "
+                                 "float(t) cannot take it; use ca.sin or np.sin", "Trajectory")
         vel = ca.jacobian(pos, t)
         acc = ca.jacobian(vel, t)
         theta_d, psi_d, U_d = path_angles(vel)
@@ -99,8 +117,10 @@ class Trajectory:
 
     def expr(self, t):
         """Symbolic position η_1d(t) (3×1) for a CasADi time ``t``."""
+        with numpy_on_casadi():
+            out = self.func(t)
         return ca.vertcat(*[ca.SX(o) if not isinstance(o, (ca.SX, ca.MX)) else o
-                            for o in self.func(t)])
+                            for o in _components(out)])
 
     def _eval(self, t, index: int):
         t_arr = np.asarray(t, dtype=float)

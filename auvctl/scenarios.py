@@ -187,6 +187,14 @@ class Scenario:
         finally:
             _TRAJECTORY_CHECKED.reset(token)
 
+    def __repr__(self) -> str:
+        """Short: what is tracked, under what, for how long (everything: :meth:`to_dict`)."""
+        x0 = ", ".join(f"{v:g}" for v in self.x0[:3])
+        return (f"Scenario({self.label}: trajectory {self.trajectory.name}, disturbance "
+                f"{self.disturbance.name}, {self.duration:g} s at dt = {self.dt:g} s "
+                f"({self.n_steps} steps), start ({x0}) m, limits {tuple(self.limits.tau_max)}; "
+                ".to_dict() for every value)")
+
     def to_dict(self) -> dict:
         return {
             "name": self.name, "trajectory": self.trajectory.name,

@@ -24,8 +24,8 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
-from . import _deprecations, model
 from . import controllers as ctrl_mod
+from . import model
 from .caches import Cache
 from .compiled import BufferedFunction, compile_loop, cse_function
 from .controllers.base import LawContext
@@ -96,17 +96,34 @@ class SimResult:
     iteration: int = 0
     info: dict = field(default_factory=dict)
 
+    def __repr__(self) -> str:
+        """Short: who ran where, the stored samples and the key metrics (the series:
+        :meth:`to_xarray`)."""
+        from .columns import Column
+        n, every = len(self.t), int(self.info.get("log_every", 1))
+        end = float(self.t[-1]) if n else 0.0
+        m = self.metrics
+        metric = (f"total MAE {m.total_mae:.4g}, total MSE {m.total_mse:.4g}" if m is not None
+                  else "no metrics (shorter than the metrics window)")
+        bad = sorted(k for k, v in (self.violations or {}).items()
+                     if isinstance(v, dict) and v.get("count"))
+        return (f"SimResult({Column.of(self).label} on {self.scenario.label}: {n} samples to "
+                f"t = {end:g} s" + (f" (every {every}th)" if every > 1 else "")
+                + f", {metric}, bounds violated: {', '.join(bad) or 'none'}; "
+                ".to_xarray() for the series)")
+
     def plot(self, kind: str = "position_errors", **kw):
         """Draw this result with :mod:`auvctl.plots` (as python-control's response objects do).
 
-        ``kind`` is one of :data:`auvctl.plots.RESULT_KINDS` ("trajectory_3d",
-        "position_errors", "angle_errors", "control_inputs", "parameter_estimates");
-        keywords go to that function. Returns the figure.
+        ``kind`` is one of :data:`auvctl.plots.RESULT_KINDS`, named as the files
+        ``auvctl simulate --out`` writes ("trajectory_3d", "position_errors",
+        "angle_errors", "control_inputs", "parameter_estimates"); keywords go to that
+        function. Returns the figure.
         """
         # The one declared exception to the layers (pyproject.toml, importlinter): core
         # results delegate to the presentation layer lazily, only when asked to draw.
         from . import plots
-        return plots.plot_result(self, kind, **kw)
+        return plots.draw("SimResult", self, kind, **kw)
 
     def to_xarray(self):
         """The stored time series as an ``xarray.Dataset`` (dimension ``time``): state, τ,
@@ -337,13 +354,8 @@ class Loop:
 
     PATHS = PATHS
 
-    def __init__(self, scenario: Scenario, law, path: str = "auto", plant: str = "true",
-                 **deprecated) -> None:
-        if "compile" in deprecated:       # the old keyword shadowed a builtin
-            _deprecations.warn_name("Loop(compile=...)")
-            path = deprecated.pop("compile")
-        if deprecated:
-            raise TypeError(f"Loop() got unexpected keyword(s) {sorted(deprecated)}")
+    def __init__(self, scenario: Scenario, law, path: str = "auto",
+                 plant: str = "true") -> None:
         if path not in PATHS:
             raise FieldError("path", path, f"allowed: {', '.join(PATHS)}", "Loop")
         self.law = law.for_vehicle(scenario.vehicle)    # sized for the vehicle's θ_i
@@ -618,8 +630,9 @@ def simulate(scenario: Scenario, controller="ismc", ilc: np.ndarray | None = Non
     ilc : (n, 9) array, optional
         Held per-sample ILC inputs [η_ILC, η̇_ILC, η̈_ILC] in {F}; zeros when omitted.
     strict : bool
-        Raise :class:`SimulationError` on a pitch or velocity bound violation instead of
-        recording it (after the run, with the count over every sample).
+        Raise :class:`SimulationError` on a pitch or velocity bound violated at
+        t ≥ ``t_start`` (the metrics' window, as the CLI's ``--strict`` verdict) instead of
+        recording it (after the run; ``info["violations"]`` counts every sample).
     progress : callable(done, total), optional
         Called after each chunk.
     path : {"auto", "compiled", "vm"}
@@ -666,18 +679,24 @@ def simulate(scenario: Scenario, controller="ismc", ilc: np.ndarray | None = Non
     running = RunningMetrics(t_start)
     tally = RunningTally(scenario.limits)
 
+    tail = RunningTally(scenario.limits)       # strict judges the metrics' window only
+
     def on_chunk(t_blk, block):                # every sample, while the run goes
         running.add(t_blk, block[:, LOG_ERR])
         tally.add(t_blk, block[:, LOG_STATE], block[:, LOG_TAU])
+        late = t_blk >= t_start
+        if late.any():
+            tail.add(t_blk[late], block[late][:, LOG_STATE])
 
     t, log = loop.run(scenario, ilc, progress, log_every=int(log_every), on_chunk=on_chunk)
     wall = time.perf_counter() - t_built
     viol = tally.violations()
     if strict:
-        for name, v in viol.items():
+        for name, v in tail.violations().items():
             if v["count"]:
-                raise SimulationError(f"bound on {name} violated first at t = {v['first_t']:.2f} s "
-                                      f"({v['count']} samples); strict mode stops the run")
+                raise SimulationError(f"bound on {name} violated after t = {t_start:g} s, first "
+                                      f"at t = {v['first_t']:.2f} s ({v['count']} samples); "
+                                      "strict mode stops the run")
     metrics = running.result() if (n - 1) * scenario.dt >= t_start else None
     info = {"path": loop.path, "build_s": t_built - t0, "run_s": wall,
             "controller": law.to_dict(), "compile": dict(loop.compile_info),

@@ -35,7 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import _deprecations, reference
+from . import _deprecations, prerun, reference
 from . import controllers as ctrl_mod
 from . import disturbance as dist_mod
 from .columns import LEARNING as COLUMN_LEARNING
@@ -51,6 +51,7 @@ from .vehicles import resolve
 
 PAPER_TRAJECTORIES = ("combined", "helical")
 DISTURBANCES = ("none", "1", "2")
+MODEL_DISTURBANCE = "model"   # the model file's declared disturbance, else the paper's 1
 DEVIATIONS = ("paper", "none", "random")
 # Names that are taken but not built yet: refused with what they will be.
 RESERVED_CONTROLLERS: dict = {}
@@ -81,8 +82,9 @@ _USER_MODULES = itertools.count()
 FIELD_DOC = {
     "trajectory": "reference: combined (Eq. 33), helical (Eq. 36) or FILE.py:FUNC with "
                   "FUNC(t) -> (x_d, y_d, z_d) in CasADi operations (m, z down)",
-    "disturbance": "none, the paper's 1 (Eq. 34) or 2 (Eq. 35), or FILE.py:FUNC with "
-                   "FUNC(t, nu, params) -> (Du, Dv, Dw, Dq, Dr)",
+    "disturbance": "none, the paper's 1 (Eq. 34) or 2 (Eq. 35), FILE.py:FUNC with "
+                   "FUNC(t, nu, params) -> (Du, Dv, Dw, Dq, Dr), or model: the model file's "
+                   "declared disturbance, else 1",
     "controller": "comma-separated controllers: diarc, ismc, larc (the learning law of "
                   "--ilc-method on --base over --iterations learning trials)",
     "duration": "length of the run, s",
@@ -92,13 +94,17 @@ FIELD_DOC = {
     "seed": "seed of the random deviation (drawn and reported when omitted)",
     "initial": "initial position x,y,z in m (default: the paper's, or the first reference "
                "point of a user trajectory)",
-    "strict": "stop with an error when a pitch or velocity bound is violated",
+    "strict": "every warning becomes an error: the pre-run checks of the gains and the "
+              "disturbance against the vehicle exit 2 before anything runs; a pitch or "
+              "velocity bound violated after t = 100 s, or a divergence, exits 1 after the "
+              "run",
     "model": "vehicle model: FILE.py defining an auvctl.vehicle.Vehicle subclass (its "
              "equations, parameters and deviation classes), or the built-in paper (default)",
     "vehicle": "true vehicle: a JSON file of the model's parameter values (missing ones: the "
                "model's nominal values)",
-    "gains": "a JSON file {\"kinematics\": {...}, \"diarc\": {...}, \"ismc\": {...}}; ISMC "
-             "follows the stated rule from DIARC's gains unless given",
+    "gains": "a JSON file {\"kinematics\": {...}, \"diarc\": {...}, \"ismc\": {...}, "
+             "\"vehicle\": NAME}; ISMC follows the stated rule from DIARC's gains unless "
+             "given; default the model file's gains, else the paper's",
     "sim_path": "evaluation path: auto (compiled C when a compiler works, else CasADi's VM), "
                 "compiled, vm; results are the same, only speed differs",
     "iterations": "learning trials of larc after trial 0 (a positive integer)",
@@ -108,14 +114,20 @@ FIELD_DOC = {
     "ilc_cutoff": "cut-off of the zero-phase Butterworth Q filter, Hz (below 1/(2 dt); "
                   "default the law's)",
     "ilc_window": "start-up taper t0,t1 in s: nothing is learned before t0 (default the law's)",
-    "ilc_init": "resume learning from a saved feedforward (ilc_feedforward.npz of a run)",
+    "ilc_init": "resume learning from a saved feedforward: a larc run's --out folder (or its "
+                "timeseries.nc), or an ilc_feedforward.npz of auvctl 0.3",
     "ilc_method": "learning law of larc: " + "; ".join(f"{n} ({s})" for n, s in describe())
                   + "; or FILE.py:Class, a LearningLaw of your own",
-    "startup_blend": "remove the initial path error smoothly through the path-frame shift "
-                     "(never on a paper case's start; on by default in Monte Carlo)",
+    "ilc_design": "learn with a certified design: design.json written by 'auvctl ilc-design "
+                  "--out DIR' (its gain, Q cut-off and order; the model law, so it implies "
+                  "--ilc-method model; not with --ilc-gains or --ilc-cutoff)",
+    "startup_blend": "remove the initial cross-track and vertical error smoothly through the "
+                     "path-frame shift (never on a paper case's start; on by default in Monte "
+                     "Carlo)",
     "startup_time": "duration of the start-up blend, s",
     "log_dt": "interval of the stored time series, s (a multiple of dt; default every "
-              "sample); the metrics always use every sample",
+              "sample in memory, every 0.25 s in --out files unless --full); the metrics "
+              "always use every sample",
 }
 
 
@@ -223,7 +235,7 @@ class RunSpec:
     """
 
     trajectory: str = "helical"
-    disturbance: str = "1"
+    disturbance: str = "model"
     controller: tuple = ("ismc",)
     duration: float = 1000.0
     dt: float = 0.01
@@ -242,6 +254,7 @@ class RunSpec:
     ilc_window: tuple | None = None
     ilc_init: str | None = None
     ilc_method: str = "serial"
+    ilc_design: str | None = None
     startup_blend: bool = False
     startup_time: float = 30.0
     log_dt: float | None = None
@@ -329,7 +342,34 @@ class RunSpec:
             raise FieldError("ilc_method", self.ilc_method, f"allowed: "
                              f"{', '.join(law_names())} or FILE.py:Class", "RunSpec")
         object.__setattr__(self, "ilc_method", self.ilc_method.strip())
+        if self.ilc_design is not None:
+            self._check_design()
         self.learning_law()                  # builds and checks the law at this dt
+
+    def _check_design(self) -> None:
+        """``ilc_design``: a design.json for this run's base; the model law it configures
+        (instead of the default serial law), without ilc_gains or ilc_cutoff beside it."""
+        v = self.ilc_design
+        if not isinstance(v, str) or not v.strip():
+            raise FieldError("ilc_design", v, "must be a file name (design.json written by "
+                             "auvctl ilc-design --out DIR)", "RunSpec")
+        if self.ilc_method == "serial":           # the default: the law the design is for
+            object.__setattr__(self, "ilc_method", DESIGN_LAW)
+        if self.ilc_method != DESIGN_LAW:
+            raise FieldError("ilc_design", v, f"is a design of the {DESIGN_LAW} law (L = gain "
+                             f"x inverse of the belief loop); ilc_method {self.ilc_method} "
+                             "cannot use it (give ilc_method model, or no ilc_design)",
+                             "RunSpec")
+        given = [f"{n} (--{n.replace('_', '-')})" for n in ("ilc_gains", "ilc_cutoff")
+                 if getattr(self, n) is not None]
+        if given:
+            raise FieldError("ilc_design", v, "sets the learning gain and the Q filter itself; "
+                             f"give either it or {' and '.join(given)}", "RunSpec")
+        data = load_design(v)[2]
+        if data["base"] != self.base:
+            raise FieldError("ilc_design", v, f"was designed and certified for base "
+                             f"{data['base']}; this run's base is {self.base} (design for it "
+                             f"with auvctl ilc-design --base {self.base} --out DIR)", "RunSpec")
 
     def learning_law(self):
         """The configured learning law of ``larc``: ``ilc_method`` with the spec's options
@@ -343,6 +383,8 @@ class RunSpec:
         cls = law_class(self.ilc_method)
         takes = dict(cls.spec_options)
         options = {}
+        if self.ilc_design is not None:          # the design's L and Q (checked there)
+            options.update(load_design(self.ilc_design)[0])
         for name in LAW_OPTIONS:
             v = getattr(self, name)
             if v is None:
@@ -439,19 +481,27 @@ class RunSpec:
         if not isinstance(value, dict):
             raise FieldError("gains", value, "must be a JSON object with keys among "
                              f"{', '.join(GAIN_CLASSES)}", "RunSpec")
-        unknown = sorted(set(value) - set(GAIN_CLASSES))
+        unknown = sorted(set(value) - set(GAIN_CLASSES) - {"vehicle"})
         if unknown:
             raise FieldError("gains", unknown, f"unknown key(s); allowed: "
-                             f"{', '.join(GAIN_CLASSES)}", "RunSpec")
-        out = {}
+                             f"{', '.join(GAIN_CLASSES)}, vehicle", "RunSpec")
+        made_for = value.get("vehicle")        # the vehicle the gains are for (prerun checks)
+        if made_for is not None and (not isinstance(made_for, str) or not made_for.strip()):
+            raise FieldError("gains", {"vehicle": made_for}, "vehicle must be the name of the "
+                             "vehicle the gains are for (a string)", "RunSpec")
+        out = {} if made_for is None else {"vehicle": made_for}
         for key, cls in GAIN_CLASSES.items():
             if key not in value:
                 continue
             g = value[key]
             names = {f.name for f in dataclasses.fields(cls)}
+            if key == "diarc" and isinstance(g, dict) and "nu" in g:     # 0.2's spelling
+                raise FieldError("gains", {key: g}, "diarc." + _deprecations.removed_message(
+                    "DIARCGains(nu=...)") + " (rename the key)", "RunSpec")
             if not isinstance(g, dict) or set(g) - names:
+                shown = sorted(names - _deprecations.keywords(cls.__name__))  # deprecated:
                 raise FieldError("gains", {key: g}, f"{key} must be an object with keys among "
-                                 f"{', '.join(sorted(names))}", "RunSpec")
+                                 f"{', '.join(shown)}", "RunSpec")   # accepted, not listed
             try:
                 cls(**g)
             except (TypeError, ValueError) as exc:
@@ -497,7 +547,7 @@ class RunSpec:
         for key in ("controller", "initial", "ilc_gains", "ilc_window"):
             if isinstance(kw.get(key), list):
                 kw[key] = tuple(kw[key])
-        return cls(**_legacy_options(kw))
+        return cls(**_legacy_gains(_legacy_options(kw)))
 
     def replace(self, **changes) -> RunSpec:
         return dataclasses.replace(self, **changes)
@@ -520,6 +570,16 @@ class RunSpec:
         if spec.deviation == "random" and spec.seed is None:
             spec = spec.replace(seed=secrets.randbelow(2 ** 31))
             notes.append(f"deviation random: drew seed {spec.seed} (pass it to repeat this run)")
+        # the model file's defaults (auvctl.vehicle.Vehicle.gains, .disturbance), recorded
+        # inline in the resolved spec so that config.json re-runs them
+        gains, gains_from = spec.resolved_gains()
+        if gains_from == "model":
+            spec = spec.replace(gains=gains)
+            declared = spec.vehicle_model().gains
+            notes.append("gains: the model file's (" + (declared if isinstance(declared, str)
+                                                        else "declared in it") + ")")
+        if spec.disturbance == MODEL_DISTURBANCE:
+            spec = spec.replace(disturbance=spec.vehicle_model().default_disturbance() or "1")
 
         if spec.disturbance in DISTURBANCES:
             dist = dist_mod.resolve(None if spec.disturbance == "none" else int(spec.disturbance))
@@ -576,13 +636,39 @@ class RunSpec:
         if spec.ilc_init is not None:
             init, files["ilc_init"] = load_feedforward(spec.ilc_init, scenario.n_steps)
             spec = spec.replace(ilc_init=files["ilc_init"]["path"])
+        if spec.ilc_design is not None:          # recorded like a user file: path, SHA-256
+            _, files["ilc_design"], data = load_design(spec.ilc_design)
+            spec = spec.replace(ilc_design=files["ilc_design"]["path"])
+            notes += _design_notes(data, scenario)
+        # the gains and the disturbance against the vehicle (auvctl.prerun): a warning, or
+        # under strict the error, before anything runs
+        problem = prerun.check(scenario, laws, spec.gains, gains_from,
+                               scenario.disturbance.name)
+        if problem is not None and spec.strict:
+            raise problem
         return Run(spec=spec, scenario=scenario, laws=laws, files=files, notes=notes,
-                   ilc_init=init)
+                   ilc_init=init, warnings=[problem] if problem is not None else [])
 
     def base_law(self, name: str | None = None):
         """The base dynamics law of ``larc`` (or the law ``name``, diarc or ismc) with the
-        spec's gains."""
-        return self._law(self.base if name is None else name, self.gains or {})
+        spec's gains (the model file's when the spec gives none)."""
+        return self._law(self.base if name is None else name, self.resolved_gains()[0] or {})
+
+    def resolved_gains(self) -> tuple:
+        """(gains, source): the spec's gains (``"user"``), else the ones the model file
+        declares (``"model"``, :meth:`auvctl.vehicle.Vehicle.default_gains`, checked like
+        ``gains``), else ``(None, None)``: the built-in (paper) gains."""
+        if self.gains is not None:
+            return self.gains, "user"
+        vehicle = self.vehicle_model()
+        declared = vehicle.default_gains()
+        if declared is None:
+            return None, None
+        try:
+            return self._check_gains(declared), "model"
+        except FieldError as exc:
+            raise FieldError("model", vehicle.source or vehicle.name, f"its gains: {exc.why}",
+                             "RunSpec") from None
 
     @staticmethod
     def _law(name: str, gains: dict):
@@ -606,6 +692,9 @@ class Run:
     files: dict = field(default_factory=dict)
     notes: list = field(default_factory=list)
     ilc_init: object = None          # (n, 3) feedforward to resume learning from, or None
+    # the pre-run checks' finding (auvctl.prerun.SetupWarning, one line naming the fields and
+    # what to change), printed before the run; under strict it is raised by build() instead
+    warnings: list = field(default_factory=list)
 
     def learns(self, k: int) -> bool:
         """Whether controller ``k`` of the spec is a learning controller (``larc``)."""
@@ -639,6 +728,17 @@ def _legacy_options(kw: dict) -> dict:
     return out
 
 
+def _legacy_gains(kw: dict) -> dict:
+    """A recorded config of 0.2 spelled DIARC's ν_i ``nu`` (removed in 0.4.0 from what a user
+    writes); a record is read as it was meant."""
+    gains = kw.get("gains")
+    diarc = gains.get("diarc") if isinstance(gains, dict) else None
+    if not isinstance(diarc, dict) or "nu" not in diarc or "nu_norm" in diarc:
+        return kw
+    diarc = {("nu_norm" if k == "nu" else k): v for k, v in diarc.items()}
+    return {**kw, "gains": {**gains, "diarc": diarc}}
+
+
 class _as_field:
     """Turn any exception from user code into a FieldError on field ``name``."""
 
@@ -666,20 +766,107 @@ def _check_disturbance_output(scenario: Scenario, value: str) -> None:
                          "allowed: five finite values (Du, Dv, Dw, Dq, Dr)", "RunSpec")
 
 
+DESIGN_LAW = "model"    # the law a design.json configures (auvctl.learning.design)
+
+
+def load_design(value: str):
+    """A design.json of ``auvctl ilc-design --out`` → (the model law's options {gain,
+    cutoff_hz, order}, record {path, sha256}, the file's content)."""
+    from .learning.design import KIND
+    path = Path(value).expanduser()
+    what = "expected design.json written by auvctl ilc-design --out DIR"
+    try:
+        raw = path.read_bytes()
+        data = json.loads(raw.decode("utf-8"))
+    except FileNotFoundError:
+        raise FieldError("ilc_design", value, f"no such file ({what})", "RunSpec") from None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise FieldError("ilc_design", value, f"not a readable JSON file "
+                         f"({' '.join(str(exc).split())}; {what})", "RunSpec") from None
+    keys = ("gain", "cutoff_hz", "order", "base")
+    kind = data.get("kind") if isinstance(data, dict) else None
+    # design.json of 0.3 has no "kind": recognised by its keys
+    if (not isinstance(data, dict) or kind not in (None, KIND)
+            or not all(k in data for k in keys) or "L" not in data):
+        held = (f"kind {kind!r}" if kind else "keys " + ", ".join(sorted(data)[:6])
+                if isinstance(data, dict) else f"a JSON {type(data).__name__}")
+        raise FieldError("ilc_design", value, f"not a design of auvctl ilc-design (it holds "
+                         f"{held}; {what})", "RunSpec")
+    if data.get("law", DESIGN_LAW) != DESIGN_LAW or data["base"] not in BASES:
+        raise FieldError("ilc_design", value, f"designs law {data.get('law')!r} on base "
+                         f"{data['base']!r}; allowed: law {DESIGN_LAW} on {', '.join(BASES)}",
+                         "RunSpec")
+    options = {k: data[k] for k in ("gain", "cutoff_hz", "order")}
+    try:
+        law_class(DESIGN_LAW)(**options)
+    except (FieldError, TypeError, ValueError) as exc:
+        why = (f"{exc.field} = {exc.value!r}: {exc.why}" if isinstance(exc, FieldError)
+               else " ".join(str(exc).split()))
+        raise FieldError("ilc_design", value, f"holds a bad design ({why})", "RunSpec") from None
+    return options, {"path": str(path.resolve()),
+                     "sha256": hashlib.sha256(raw).hexdigest()}, data
+
+
+def _design_notes(data: dict, scenario) -> list:
+    """What a design file's certificate does not cover in this run."""
+    notes = []
+    cert = data.get("certificate") or {}
+    if data.get("holds") is False:
+        notes.append(f"ilc_design: the design's certificate does not hold (sup "
+                     f"{data.get('sup', float('nan')):.4f}); learning may not converge")
+    dt = cert.get("dt")
+    if data.get("scenario") != scenario.name or (dt is not None and dt != scenario.dt):
+        notes.append(f"ilc_design: designed and certified for {data.get('scenario')} at "
+                     f"dt = {dt} s; this run is {scenario.name} at dt = {scenario.dt:g} s, "
+                     "which its certificate does not cover (auvctl ilc-design with this "
+                     "run's options certifies it)")
+    return notes
+
+
 def load_feedforward(value: str, n: int):
-    """A saved learned feedforward ``U`` (NPZ with an (n, 3) array ``U``) → (U, record)."""
+    """A saved learned feedforward ``U`` → (U, record): the ``--out`` folder of a learning
+    run or its ``timeseries.nc`` (variable ``ilc_feedforward``, kept at every sample), or an
+    NPZ with an (n, 3) array ``U`` (``ilc_feedforward.npz`` of auvctl 0.3)."""
     import numpy as np
 
     path = Path(value).expanduser()
+    if path.is_dir():
+        nc, npz = path / "timeseries.nc", path / "ilc_feedforward.npz"
+        path = nc if nc.is_file() or not npz.is_file() else npz
     try:
         raw = path.read_bytes()
-        with np.load(path) as data:
-            U = np.array(data["U"], dtype=float)
+        if raw[:4] == b"\x89HDF":                  # netCDF-4: a run folder's timeseries.nc
+            import netCDF4
+
+            with netCDF4.Dataset(path) as nc:
+                nc.set_auto_mask(False)
+                if "ilc_feedforward" not in nc.variables:
+                    raise FieldError("ilc_init", value, "holds no learned feedforward (not "
+                                     "the timeseries.nc of a larc run)", "RunSpec")
+                names = [str(c) for c in nc["controller"][:]]
+                ff = np.array(nc["ilc_feedforward"][:], dtype=float)
+                rec = json.loads(nc.getncattr("learning_json"))
+            k = next(i for i, c in enumerate(names) if np.isfinite(ff[i]).all())
+            every = int((rec.get(names[k]) or {}).get("feedforward_every", 1))
+            if every != 1:
+                raise FieldError("ilc_init", value, f"holds the learned feedforward every "
+                                 f"{every}th sample only; resume from a run stored with every "
+                                 "sample of it (auvctl simulate --out, or reproduce --full)",
+                                 "RunSpec")
+            U = ff[k]
+        else:
+            with np.load(path) as data:
+                U = np.array(data["U"], dtype=float)
+    except FieldError:
+        raise
     except FileNotFoundError:
-        raise FieldError("ilc_init", value, "no such file (expected ilc_feedforward.npz of a "
-                         "larc run)", "RunSpec") from None
-    except (OSError, ValueError, KeyError) as exc:
-        raise FieldError("ilc_init", value, f"not a saved feedforward (an NPZ with 'U'): "
+        what = "holds no timeseries.nc" if path.parent.is_dir() and path != Path(
+            value).expanduser() else "no such file"
+        raise FieldError("ilc_init", value, f"{what} (expected the --out folder of a larc "
+                         "run, its timeseries.nc, or an ilc_feedforward.npz)", "RunSpec") from None
+    except (OSError, ValueError, KeyError, StopIteration) as exc:
+        raise FieldError("ilc_init", value, f"not a saved feedforward (a larc run's folder or "
+                         f"timeseries.nc, or an NPZ with 'U'): "
                          f"{' '.join(str(exc).split())}", "RunSpec") from None
     if U.shape != (n, 3) or not np.all(np.isfinite(U)):
         raise FieldError("ilc_init", value, f"holds U of shape {U.shape}; this run needs "
@@ -694,7 +881,7 @@ def load_user_function(kind: str, value: str):
     the process: compiled loops are cached by the function object, and Monte Carlo sends such
     functions to worker processes by value.
     """
-    allowed = PAPER_TRAJECTORIES if kind == "trajectory" else DISTURBANCES
+    allowed = PAPER_TRAJECTORIES if kind == "trajectory" else (*DISTURBANCES, MODEL_DISTURBANCE)
     file_part, sep, func_name = value.rpartition(":")
     if not sep or not file_part:
         why = ("a file needs ':FUNC', e.g. " + f"{value}:my_{kind}" if value.endswith(".py")

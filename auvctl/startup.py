@@ -1,28 +1,44 @@
 """Start-up from off the path: remove the initial path error smoothly, the same for every law.
 
 A vehicle that starts beside its path at almost no speed (u(0) = 0.01 m/s) sees the whole
-initial offset at once: the FFC-LOS guidance (Eq. 13) asks for θ_LOS = atan(z_e/Δ_z), the
-kinematics law (Eq. 11) for q_d ≈ k2·θ_LOS (several rad/s with the frozen gains), and a
-dynamics law whose feedback acts on all of it saturates its torque. The remedy a practitioner
-uses is to *start the reference where the vehicle is* and bring it back to the path smoothly.
+initial offset at once: the FFC-LOS guidance (Eq. 13) asks for θ_LOS = atan(z_e/Δ_z) and
+ψ_LOS = atan(−y_e/Δ_y), the kinematics law (Eq. 11) for q_d ≈ k2·θ_LOS and r_d ≈ k3·ψ_LOS
+(several rad/s with the frozen gains), and a dynamics law whose feedback acts on all of it
+saturates its torques. The remedy a practitioner uses is to *start the reference where the
+vehicle is* and bring it back to the path smoothly.
 
 auvctl does that through the path-frame shift the serial ILC already uses (Eq. 5: the
 kinematics law tracks the adjusted error η'_1e = η_1e − η_ILC, with η_ILC in {F}):
 
-    η_ILC,blend(t) = η_1e(0) · b(t),   b(t) = 1 − S(t/T),   S(s) = 10s³ − 15s⁴ + 6s⁵
+    η_ILC,blend(t) = P·η_1e(0) · b(t),   b(t) = 1 − S(t/T),   S(s) = 10s³ − 15s⁴ + 6s⁵
 
 for 0 ≤ t ≤ T and 0 after, where η_1e(0) = R(θ_d(0), ψ_d(0))ᵀ(η_1(0) − η_1d(0)) is the
-initial error of Eq. 5 against the original reference and T is ``startup_time`` (default
+initial error of Eq. 5 against the original reference, P = diag(0, 1, 1) keeps its
+cross-track and vertical components (:data:`BLENDED`) and T is ``startup_time`` (default
 30 s). S is the quintic smooth step: b(0) = 1, b(T) = 0 and ḃ = b̈ = 0 at both ends, so the
 held input is C² and the Lie derivatives of the kinematics law (which take η̇_ILC and η̈_ILC)
 receive the exact rates
 
-    η̇_ILC,blend = η_1e(0)·ḃ,   ḃ = −30 s²(1 − s)²/T,
-    η̈_ILC,blend = η_1e(0)·b̈,   b̈ = −60 s(1 − s)(1 − 2s)/T².
+    η̇_ILC,blend = P·η_1e(0)·ḃ,   ḃ = −30 s²(1 − s)²/T,
+    η̈_ILC,blend = P·η_1e(0)·b̈,   b̈ = −60 s(1 − s)(1 − 2s)/T².
 
-Every law therefore starts with zero adjusted position error, and the metrics (t ≥ 100 s)
-are still taken against the original reference. The blend is the same for every controller;
-angle errors are not blended (θ(0), ψ(0) are the scenario's).
+Every law therefore starts with zero adjusted cross-track and vertical error (θ_LOS(0) =
+ψ_LOS(0) = 0), and the metrics (t ≥ 100 s) are still taken against the original reference.
+The blend is the same for every controller; angle errors are not blended (θ(0), ψ(0) are the
+scenario's).
+
+Why not the along-track error: it enters neither LOS angle nor q_d, r_d, only the surge
+demand u_d = (U_d − k1·x_e)·… of Eq. 11. Shifting it would place the reference at the
+vehicle's along-track position but moving at the path speed U_d while the vehicle starts at
+rest, so the adjusted along error opens at once and u_d overshoots: on ``auvctl montecarlo``
+seed 0, sample 13 the shifted version asked for u_d = 3.35 m/s (above the 2.5 m/s the
+paper's vehicle reaches at τ1max) for the first seconds, kept the surge error negative for
+20 s and DIARC then left the path (max |η_1e| after 100 s 101 m; without the along
+component 0.18 m, the same as without any blend). With the inertia belief at the corner
+where DIARC's pitch loop is most fragile (m11 +10 %, m33 −10 %), 100 samples of seed 1
+diverged 15 times with the along component, 9 times without any blend and 3 times with the
+cross-track and vertical components only. The along error is left to the surge law, as at
+the paper's start.
 
 It is **off for the paper's cases**: whenever the trajectory is one of the paper's
 (:mod:`auvctl.reference`) and the initial state is the paper's for it
@@ -39,10 +55,13 @@ from .guidance import rotation_F
 from .scenarios import PAPER_INITIAL, Scenario
 from .simulator import ILC_ETA, ILC_ETA_DDOT, ILC_ETA_DOT, N_ILC
 
-__all__ = ["STARTUP_TIME", "applies", "blend_info", "blend_input", "initial_path_error",
-           "paper_start", "smooth_step"]
+__all__ = ["BLENDED", "STARTUP_TIME", "applies", "blend_info", "blend_input", "blend_offset",
+           "initial_path_error", "paper_start", "smooth_step"]
 
 STARTUP_TIME = 30.0      # s, default duration of the blend (well before the metrics' 100 s)
+# Components of η_1e(0) in {F} (along, cross, vertical) that the blend removes: the two that
+# enter the LOS angles of Eq. 13 (see the module docstring for why not the along-track one).
+BLENDED = (False, True, True)
 
 
 def _paper_trajectory(scenario: Scenario) -> bool:
@@ -82,6 +101,12 @@ def initial_path_error(scenario: Scenario) -> np.ndarray:
     return R.T @ (np.asarray(scenario.x0[0:3], dtype=float) - pos_d)
 
 
+def blend_offset(scenario: Scenario) -> np.ndarray:
+    """P·η_1e(0): the part of :func:`initial_path_error` the blend removes, (3,) in {F}, m —
+    the cross-track and vertical components, the along-track one set to 0 (:data:`BLENDED`)."""
+    return np.where(BLENDED, initial_path_error(scenario), 0.0)
+
+
 def smooth_step(t, T: float):
     """b(t), ḃ(t), b̈(t) of the blend: 1 → 0 over [0, T] by the quintic smooth step, C²."""
     T = _check_time(T, "startup.smooth_step")
@@ -110,12 +135,13 @@ def blend_input(scenario: Scenario, startup_time: float = STARTUP_TIME) -> np.nd
     -------
     (n, 9) array, or None when :func:`applies` is False (a paper case's start).
         Columns laid out as :data:`auvctl.simulator.ILC_ETA`, ``ILC_ETA_DOT``,
-        ``ILC_ETA_DDOT``; add a learned input to it (they are both path-frame shifts).
+        ``ILC_ETA_DDOT``; add a learned input to it (they are both path-frame shifts). The
+        along-track columns are zero (:func:`blend_offset`).
     """
     T = _check_time(startup_time, "startup.blend_input")
     if not applies(scenario):
         return None
-    e0 = initial_path_error(scenario)
+    e0 = blend_offset(scenario)
     n = scenario.n_steps
     t = np.arange(n) * scenario.dt
     k = min(n, int(np.searchsorted(t, T, side="right")))      # samples with t ≤ T

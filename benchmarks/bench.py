@@ -577,15 +577,39 @@ def format_report(r: dict) -> str:
     return "\n".join(lines)
 
 
+@contextlib.contextmanager
+def _stdout_to_stderr():
+    """Everything written to stdout inside goes to stderr: Python's ``print`` and, at the file
+    descriptor, compilers, subprocesses and worker processes that inherit it. ``--json``
+    then prints its one object on the real stdout afterwards."""
+    sys.stdout.flush()
+    try:                                      # the process's own descriptors 1 and 2
+        saved = os.dup(1)
+        os.dup2(2, 1)
+    except OSError:                           # no descriptor 1 (an embedded interpreter)
+        saved = None
+    try:
+        with contextlib.redirect_stdout(sys.stderr):
+            yield
+    finally:
+        sys.stderr.flush()
+        if saved is not None:
+            os.dup2(saved, 1)
+            os.close(saved)
+
+
 def _cli(args) -> int:
+    quiet = _stdout_to_stderr() if args.json else contextlib.nullcontext()
     if args.memory:
-        with tempfile.TemporaryDirectory(prefix="auvctl-bench-") as tmp, \
+        with quiet, tempfile.TemporaryDirectory(prefix="auvctl-bench-") as tmp, \
                 _env(AUVCTL_CACHE_DIR=Path(tmp) / "cache"):
             rows = bench_memory("diarc", args.quick)
         print(json.dumps(rows) if args.json else "\n".join(format_memory(rows)))
         return 0
     try:
-        report = run_bench(quick=args.quick, log=lambda m: print(f"bench: {m}", file=sys.stderr))
+        with quiet:
+            report = run_bench(quick=args.quick,
+                               log=lambda m: print(f"bench: {m}", file=sys.stderr))
     except Exception as exc:
         print(f"auvctl bench: failed: {type(exc).__name__}: {str(exc).splitlines()[0]}",
               file=sys.stderr)
@@ -597,17 +621,23 @@ def _cli(args) -> int:
     return 0
 
 
-def main(argv=None) -> int:
+def build_parser() -> argparse.ArgumentParser:
+    """The flags (``auvctl bench`` has the same: auvctl/cli/bench.py, tests/test_cli.py)."""
     parser = argparse.ArgumentParser(
         prog="bench.py", description="Speed and scale measurements: one 1000-s run compiled "
         "and on the VM, the plain-C floor, Monte Carlo throughput, peak RSS and a numpy "
         "reference, against targets.")
-    parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    parser.add_argument("--json", action="store_true",
+                        help="print one JSON object on stdout (and nothing else)")
     parser.add_argument("--quick", action="store_true",
                         help="fewer repeats, VM timed on 100 s, no 100-sample study (≈ 1 min)")
     parser.add_argument("--memory", action="store_true",
                         help="only the peak memory against simulated time (1e3-1e5 s)")
-    return _cli(parser.parse_args(sys.argv[1:] if argv is None else argv))
+    return parser
+
+
+def main(argv=None) -> int:
+    return _cli(build_parser().parse_args(sys.argv[1:] if argv is None else argv))
 
 
 if __name__ == "__main__":

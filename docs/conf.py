@@ -62,6 +62,7 @@ API_MODULES: list[tuple[str, str]] = [
     # studies
     ("auvctl.startup", "the start-up blend off the path"),
     ("auvctl.spec", "the one run specification"),
+    ("auvctl.prerun", "pre-run checks: the gains and the disturbance against the vehicle"),
     ("auvctl.learning", "learning over trials: one law interface, registry and driver"),
     ("auvctl.learning.base", "Trial, LearningLaw and the registry of laws"),
     ("auvctl.learning.driver", "the one trial driver, learn() and ILCResult"),
@@ -79,6 +80,7 @@ API_MODULES: list[tuple[str, str]] = [
     # presentation
     ("auvctl.plots", "figures from results"),
     ("auvctl.plots.style", "colours, labels and titles"),
+    ("auvctl.plots.kinds", "the figure kinds of .plot(), named like the files"),
     ("auvctl.plots.tracking", "figures of simulation runs"),
     ("auvctl.plots.paper", "the paper's figures"),
     ("auvctl.plots.learning", "figures of serial learning"),

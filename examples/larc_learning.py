@@ -6,7 +6,7 @@ Writes, into ``--out``: ``<case>_learning_curve.png``, ``<case>_signals.png`` an
 ``learning.json`` (per-trial metrics of every case).
 
 Run:  python examples/larc_learning.py [--iterations 5] [--base diarc] [--duration 1000]
-      [--out larc_learning]
+      [--out out/larc_learning]
 """
 
 from __future__ import annotations
@@ -34,7 +34,9 @@ def main(argv=None) -> int:
     ap.add_argument("--iterations", type=int, default=5)
     ap.add_argument("--base", default="diarc", choices=("diarc", "ismc"))
     ap.add_argument("--duration", type=float, default=1000.0)
-    ap.add_argument("--out", default="larc_learning")
+    ap.add_argument("--out", default="out/larc_learning",
+                    help="output folder (default out/larc_learning, relative to the current "
+                         "folder)")
     a = ap.parse_args(argv)
     if a.duration <= 100.0:
         print("--duration must exceed 100 s (the metrics start at 100 s)", file=sys.stderr)
@@ -48,9 +50,9 @@ def main(argv=None) -> int:
         t0 = time.perf_counter()
         res = learn(sc, iterations=a.iterations, base=a.base, method=cfg)
         wall = time.perf_counter() - t0
-        for kind, suffix in (("learning_curve", "learning_curve"), ("signals", "signals")):
+        for kind in ("learning_curve", "learned_signals"):
             fig = res.plot(kind)
-            fig.savefig(out / f"{sc.name}_{suffix}.png", dpi=110)
+            fig.savefig(out / f"{sc.name}_{kind}.png", dpi=110)
             plt.close(fig)
         summary["cases"][sc.name] = {"wall_s": wall, "trials": res.metrics_table()}
         tot = " ".join(f"{v:.4f}" for v in res.totals)

@@ -8,6 +8,10 @@ worst total MAE, errors and diverged runs (|η_1e| > 5 m after 100 s), the fract
 with LARC-1 < DIARC < ISMC, and the samples that diverge without the blend with their largest
 error after 100 s with it.
 
+The blend removes the cross-track and vertical initial errors only (:mod:`auvctl.startup`
+says why not the along-track one). For the counts over seeds 0-9 with the median over seeds
+see ``python benchmarks/bench_seeds.py``.
+
 Run:  python examples/montecarlo_startup.py [--quick] [--workers 2]
 """
 

@@ -11,8 +11,9 @@
    and 0.7 N·m). ISMC follows the stated rule from those gains.
 
 For each model it prints the derived regressors, runs DIARC, ISMC and LARC (5 learning trials)
-on the helical dive, prints total MAE per trial and writes, per model, the figures, the time
-series and ``config.json`` (``auvctl simulate --config OUT/<model>/config.json`` re-runs it).
+on the helical dive, prints total MAE per trial and writes, per model, the folder ``auvctl
+simulate --out`` writes: the figures, ``timeseries.nc`` and ``config.json`` (``auvctl simulate
+--config OUT/<model>/config.json`` re-runs it; ``auvctl plot OUT/<model>`` redraws it).
 The same runs from the command line::
 
     auvctl regressors --model examples/models/remus100.py
@@ -59,8 +60,11 @@ def run_study(name: str, fields: dict, duration: float, iterations: int, out: Pa
                    duration=duration, iterations=iterations, **fields)
     run = spec.build()
     print(describe(run.scenario.vehicle))
-    results = [auvctl.simulate(run.scenario, law) for law in run.laws[:2]]
-    larc = auvctl.learn(spec, name="larc")  # trial 0 is DIARC itself, then the learning trials
+    # stored every 0.25 s, as auvctl simulate --out stores them (the metrics use every sample)
+    every = files.stored_every(run.scenario.dt)
+    results = [auvctl.simulate(run.scenario, law, log_every=every) for law in run.laws[:2]]
+    # trial 0 is DIARC itself (written once), then the learning trials
+    larc = auvctl.learn(spec, name="larc", log_every=every)
     results += larc.trials
     totals = {r.controller: r.metrics.total_mae for r in results[:2]}
     totals["larc"] = [float(v) for v in larc.totals]

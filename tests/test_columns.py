@@ -72,3 +72,40 @@ def test_caches_are_bounded_and_cleared():
     assert _butter_sos.cache_info().currsize == 0          # the memo functions too
     r = auvctl.simulate(sc, "diarc")          # rebuilt after clearing (from the disk cache)
     assert np.isfinite(r.state).all()
+
+
+def test_law_is_named_for_learning_columns_only():
+    assert Column("larc", 1, "diarc").law == "serial"
+    assert Column("larc", 1, "ismc", "model").law == "model"
+    assert Column("diarc").law is None
+
+
+def test_report_names_law_base_and_trial_0_and_keeps_paper_values_to_their_column():
+    """format_report of hand-made records (as files.summary gives them, and as an older
+    metrics.json has them: no subtotals, no init)."""
+    from auvctl import Scenario, files
+    from auvctl.report import format_report, learning_legend
+    sc = Scenario.paper("helical", 1)
+    p = paper_values("table3", "diarc")
+    old_metrics = {k: p[k] for k in ("mae", "mse", "total_mae", "total_mse")}
+
+    def rec(controller, iteration, base=None, method=None, paper=None, init=None):
+        return {"controller": controller, "iteration": iteration, "base": base,
+                "method": method, "metrics": old_metrics, "paper": paper, "init": init,
+                "violations": {}, "saturation": [0.0, 0.0, 0.0]}
+
+    runs = [rec("diarc", 0, paper=p), rec("larc", 0, "ismc", "model"),
+            rec("larc", 1, "ismc", "model")]
+    text = format_report({"case": files.case_dict(sc), "runs": runs}, sc)
+    header = next(ln for ln in text.splitlines() if ln.startswith("Performance index"))
+    assert [c.strip() for c in header.split("  ")[1:] if c.strip()] == [
+        "DIARC", "DIARC (paper)", "LARC-0 (ISMC, model)", "LARC-1 (ISMC, model)"]
+    flat = " ".join(text.split())
+    assert "the model law learning on ISMC (not the paper's LARC" in flat
+    assert "LARC: model law on ISMC" in flat and "trial 0 is ISMC alone" in flat
+    row = next(ln for ln in text.splitlines() if ln.startswith("Position MAE [m]"))
+    assert row.split()[3:] == ["0.2162"] * 4          # summed from the per-axis values
+    init = learning_legend([rec("larc", 0, "diarc", init="/x/ff.npz")])
+    assert init == ["LARC-0: trial 0 of LARC, the serial law (Eq. 4) learning on DIARC; trial 0 "
+                    "is DIARC with the feedforward loaded from /x/ff.npz (--ilc-init), trial k "
+                    "the k-th trial after it."]

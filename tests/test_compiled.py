@@ -166,8 +166,7 @@ def test_chunk_is_the_documented_size():
     assert CHUNK == 1000
 
 
-def test_loop_compile_keyword_is_a_deprecated_alias():
+def test_loop_path_vm():
     scn = Scenario.paper("helical", 1, duration=1.0)
-    with pytest.warns(DeprecationWarning, match="path="):
-        loop = Loop(scn, ctrl_mod.make("ismc"), compile="vm")
+    loop = Loop(scn, ctrl_mod.make("ismc"), path="vm")
     assert loop.path == "casadi-vm"

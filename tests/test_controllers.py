@@ -119,11 +119,10 @@ def test_gains_accept_zero_where_allowed_and_arrays():
     assert ISMCGains(D_max=(0, 0, 0)).D_max == (0.0, 0.0, 0.0)
 
 
-def test_deprecated_nu_alias_warns_and_maps_to_nu_norm():
-    with pytest.warns(DeprecationWarning, match="nu_norm"):
-        g = DIARCGains(nu=(1.0, 2.0, 3.0))
-    assert g.nu_norm == (1.0, 2.0, 3.0) and g.nu is None
-    assert "nu" not in DIARC(g).to_dict()["gains"]
+def test_gains_record_names_nu_norm():
+    g = DIARCGains(nu_norm=(1.0, 2.0, 3.0))
+    rec = DIARC(g).to_dict()["gains"]
+    assert rec["nu_norm"] == (1.0, 2.0, 3.0) and "nu" not in rec
 
 
 def test_estimates_move_toward_truth_without_disturbance():

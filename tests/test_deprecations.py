@@ -54,18 +54,8 @@ def test_new_names_import_without_warnings():
 
 def _trigger(old: str):
     """Use the deprecated spelling ``old`` once."""
-    from auvctl.controllers import DIARCGains
     from auvctl.learning import SerialILC, design
-    from auvctl.simulator import Loop
     sc = auvctl.Scenario.paper("helical", disturbance=1).replace(duration=0.05)
-    if old == "DIARCGains(nu=...)":
-        return DIARCGains(nu=(1.0, 2.0, 3.0)).nu_norm == (1.0, 2.0, 3.0)
-    if old == "Loop(compile=...)":
-        return Loop(sc, auvctl.DIARC(), compile="vm").path == "casadi-vm"
-    if old == "auvctl montecarlo --path":
-        from auvctl.cli.common import warn_deprecated
-        warn_deprecated("montecarlo", "--path")
-        return True
     if old == "RunSpec.learning()":
         return isinstance(auvctl.RunSpec().learning(), SerialILC)
     if old == "Design.certified":
@@ -81,7 +71,38 @@ def _trigger(old: str):
         with pytest.raises(auvctl.FieldError, match="duration"):   # validated after the alias
             run_montecarlo(sc, ("larc",), runs=1, ilc=SerialILC())
         return True
+    if old.endswith('.plot("signals")') or old.startswith(("MonteCarloResult.plot(",
+                                                            "Certificate.plot(")):
+        return _old_plot_kind(old, sc)
     raise AssertionError(f"no trigger for {old!r}: add one here")
+
+
+def _old_plot_kind(old: str, sc) -> bool:
+    """A .plot() kind of 0.3 (auvctl.plots.kinds.OLD_KINDS) draws the figure of its new name."""
+    from types import SimpleNamespace
+
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    from auvctl import frequency
+    from auvctl.columns import Column
+    from auvctl.montecarlo import MonteCarloResult
+    kind = old.split('"')[1]
+    if old.startswith("ILCResult"):
+        fig = auvctl.learn(sc, 0).plot(kind)
+    elif old.startswith("MonteCarloResult"):
+        stub = SimpleNamespace(controllers=("diarc",), columns=(Column("diarc"),), runs=2,
+                               seed=0, scenario=sc, total_mae={"diarc": np.array([1.0, 2.0])})
+        fig = MonteCarloResult.plot(stub, kind)
+    else:
+        w = np.geomspace(0.01, 10.0, 20)
+        C = np.broadcast_to(np.eye(3) / (1.0 + 1j * w[:, None, None]), (1, 20, 3, 3))
+        resp = {("diarc", "helix"): {"omega": w, "labels": ["scenario"], "C": C}}
+        fig = frequency.certificate(resp, (0.4, 0.4, 0.3), 0.15, 2, sc).plot(kind)
+    plt.close("all")
+    return fig is not None
 
 
 @pytest.mark.parametrize("old", sorted(_deprecations.NAMES))
@@ -91,3 +112,61 @@ def test_deprecated_name_works_warns_and_has_a_removal_version(old, capsys):
         assert _trigger(old)
     assert Version(auvctl.__version__) < Version(removal), (
         f"{old} was to be removed in {removal}; this is {auvctl.__version__}")
+
+
+# --- deprecated names out of the allowed lists; aliases after `import auvctl` (issue 17) ---
+
+def test_deprecated_keywords_are_read_from_the_table():
+    assert _deprecations.keywords("learn") == {"ilc"}
+    assert _deprecations.keywords("DIARCGains") == frozenset()      # removed in 0.4.0
+    assert _deprecations.keywords("RunSpec") == frozenset()
+
+
+def test_a_removed_spelling_is_refused_in_one_line_saying_what_to_use(capsys):
+    """The three spellings whose deprecation ran out in 0.4.0 (_deprecations.REMOVED)."""
+    from auvctl.cli import main
+    from auvctl.controllers import DIARCGains
+    from auvctl.simulator import Loop
+    assert set(_deprecations.REMOVED) == {"DIARCGains(nu=...)", "Loop(compile=...)",
+                                          "auvctl montecarlo --path"}
+    for old, (_, removal) in _deprecations.REMOVED.items():
+        assert Version(removal) <= Version(auvctl.__version__), old
+    with pytest.raises(auvctl.FieldError) as info:
+        auvctl.RunSpec(gains={"diarc": {"nu": [1.0, 2.0, 3.0]}})
+    assert "diarc.DIARCGains(nu=...) was removed in auvctl 0.4.0; use nu_norm" in info.value.why
+    with pytest.raises(auvctl.FieldError) as info:
+        auvctl.RunSpec(gains={"diarc": {"bogus": 1.0}})
+    allowed = info.value.why.split("keys among ", 1)[1].split(", ")
+    assert "nu_norm" in allowed and "nu" not in allowed
+    with pytest.raises(TypeError, match="nu"):
+        DIARCGains(nu=(1.0, 2.0, 3.0))
+    sc = auvctl.Scenario.paper("helical", disturbance=1).replace(duration=0.05)
+    with pytest.raises(TypeError, match="compile"):
+        Loop(sc, auvctl.DIARC(), compile="vm")
+    assert main(["montecarlo", "--path", "vm", "--runs", "1"]) == 2
+    err = capsys.readouterr().err
+    assert err.strip() == ("auvctl montecarlo: error: --path: vm: auvctl montecarlo --path was "
+                           "removed in auvctl 0.4.0; use --sim-path"), err
+
+
+def test_a_recorded_config_of_0_2_with_nu_is_still_read():
+    spec = auvctl.RunSpec.from_dict({"gains": {"diarc": {"nu": [1.0, 2.0, 3.0]}}})
+    assert spec.gains == {"diarc": {"nu_norm": [1.0, 2.0, 3.0]}}
+    assert spec.base_law("diarc").gains.nu_norm == (1.0, 2.0, 3.0)
+
+
+@pytest.mark.parametrize("old", ["results", "ilc", "ilc_methods", "io"])
+def test_aliases_answer_after_import_auvctl(old):
+    """``import auvctl`` then ``auvctl.<old>.<name>``: works, with one warning at the caller."""
+    new, _ = _deprecations.RENAMED[old]
+    code = ("import warnings, auvctl\n"
+            "with warnings.catch_warnings(record=True) as w:\n"
+            "    warnings.simplefilter('always')\n"
+            f"    mod = auvctl.{old}\n"
+            "dep = [x for x in w if issubclass(x.category, DeprecationWarning)]\n"
+            f"assert len(dep) == 1 and 'use auvctl.{new}' in str(dep[0].message), dep\n"
+            "assert dep[0].filename == '<string>', dep[0].filename\n"
+            "print(sorted(n for n in dir(mod) if not n.startswith('_'))[:3])\n")
+    if old == "results":
+        code += "assert mod.case_dataset is auvctl.files.case_dataset\n"
+    subprocess.run([sys.executable, "-c", code], check=True)

@@ -40,6 +40,7 @@ def test_docs_build_without_warnings(tmp_path):
     api = (out / "api.html").read_text(encoding="utf-8")
     for modname, _ in _docs_conf().API_MODULES:
         assert f'id="module-{modname}"' in api, f"{modname} missing from the API reference"
+    assert 'id="auvctl.learn"' in api, "auvctl.learn missing from the API reference"
 
 
 def test_api_reference_lists_every_module():
@@ -102,3 +103,38 @@ def test_no_citation_outside_the_repository():
                 if needle in line:
                     hits.append(f"{rel}:{lineno}: {line.strip()[:100]}")
     assert not hits, "references outside the repository:\n" + "\n".join(hits)
+
+
+# --- auvctl.learn documented with its real signature; every module reachable (issue 17) ----
+
+def test_learn_is_in_the_api_page_with_every_law_option():
+    import inspect
+    import re
+
+    from auvctl.learning import LAWS, law_class
+    assert ".. autofunction:: auvctl.learn" in (DOCS / "api.rst").read_text(encoding="utf-8")
+    sig = inspect.signature(auvctl.learn)
+    var_kw = [p.name for p in sig.parameters.values() if p.kind is p.VAR_KEYWORD]
+    assert var_kw == ["law_options"]                 # the laws' own fields, nothing else
+    doc = inspect.getdoc(auvctl.learn)
+    for name in sig.parameters:                      # every keyword is documented
+        assert re.search(rf"^{re.escape(name if name != 'law_options' else '**law_options')}"
+                         rf"\b", doc, re.M), name
+    section = doc.split("**law_options", 1)[1].split("Returns", 1)[0]
+    for law in LAWS:                                 # and every built-in law's options
+        cls = law_class(law)
+        line = section.split(f"``{law}``", 1)[1].split(";", 1)[0]     # its bullet
+        for option in cls.options():
+            assert f"``{option}``" in line, (law, option)
+
+
+def test_import_auvctl_reaches_every_documented_module():
+    names = [m for m, _ in _docs_conf().API_MODULES if m != "auvctl"]
+    code = ("import functools, auvctl\n"
+            f"for m in {names!r}:\n"
+            "    got = functools.reduce(getattr, m.split('.')[1:], auvctl)\n"
+            "    if m == 'auvctl.learning.design':   # the function design() of that module\n"
+            "        got = __import__('sys').modules[got.__module__]\n"
+            "    assert got.__name__ == m, (m, got.__name__)\n"
+            "assert set(dir(auvctl)) >= {'files', 'report', 'reproduce', 'results'}\n")
+    subprocess.run([sys.executable, "-c", code], check=True)

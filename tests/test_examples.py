@@ -39,7 +39,8 @@ def test_custom_vehicle_smoke(tmp_path):
     assert p.returncode == 0, p.stderr
     assert "ismc: total MAE" in p.stdout and "diarc: total MAE" in p.stdout
     files = {f.name for f in (tmp_path / "o").iterdir()}
-    assert {"config.json", "metrics.json", "trajectory_3d.png"} <= files
+    assert {"config.json", "metrics.json", "trajectory_3d.png", "timeseries.nc"} <= files
+    assert not [f for f in files if f.endswith(".npz")]
     cfg = json.loads((tmp_path / "o" / "config.json").read_text())
     assert cfg["scenario"]["true_params"]["m11"] == 215.0 * 1.2
     # the saved config re-runs the custom vehicle exactly (issue: --config could not)
@@ -67,10 +68,11 @@ def test_diarc_evidence_quick(tmp_path):
 
 
 def test_larc_learning_smoke(tmp_path):
-    p = run("larc_learning.py", "--iterations", "1", "--duration", "150", "--out",
-            str(tmp_path / "l"), cwd=tmp_path)
+    p = run("larc_learning.py", "--iterations", "1", "--duration", "150", cwd=tmp_path)
     assert p.returncode == 0, p.stderr
-    doc = json.loads((tmp_path / "l" / "learning.json").read_text())
+    # by default under out/ of the current folder (gitignored), not beside the sources
+    assert [q.name for q in tmp_path.iterdir()] == ["out"]
+    doc = json.loads((tmp_path / "out" / "larc_learning" / "learning.json").read_text())
     assert set(doc["cases"]) == {"combined-d1", "combined-d2", "helical-d1", "helical-d2"}
     assert doc["config"]["gains"] == [0.4, 0.4, 0.3] and doc["base"] == "diarc"
     for case, row in doc["cases"].items():
@@ -127,3 +129,5 @@ def test_own_vehicle_smoke(tmp_path):
         assert len(row["larc"]) == 2 and row["larc"][0] == row["diarc"]   # trial 0 is DIARC
         cfg = json.loads((tmp_path / "o" / name / "config.json").read_text())
         assert cfg["spec"]["model"].endswith(f"{name}.py")
+        names = {f.name for f in (tmp_path / "o" / name).iterdir()}
+        assert "timeseries.nc" in names and not [f for f in names if f.endswith(".npz")]

@@ -125,3 +125,36 @@ def test_plots_return_figures(small_cert):
     for fig in (pf.convergence_bound(small_cert), pf.nyquist_disc(small_cert)):
         assert isinstance(fig, plt.Figure)
         plt.close(fig)
+
+
+# --- named python-control signals and short reprs (issue 17, item 8) ---------------------
+
+def test_python_control_signals_are_named():
+    lin = fq.linearize("straight", "ismc")
+    sys_ = lin.ss()
+    assert sys_.input_labels == ["U_along", "U_cross", "U_vertical",
+                                 "U_dot_along", "U_dot_cross", "U_dot_vertical",
+                                 "U_ddot_along", "U_ddot_cross", "U_ddot_vertical"]
+    assert sys_.output_labels == ["x_e_along", "y_e_cross", "z_e_vertical"]
+    # the names select the blocks response() combines: U_cross -> y_e_cross is G_0[1, 1]
+    w = 0.3
+    G = np.asarray(sys_(np.exp(1j * w * sys_.dt)))
+    H = lin.response([w])[0]
+    cols = [sys_.input_labels.index(f"U{d}_cross") for d in ("", "_dot", "_ddot")]
+    row = sys_.output_labels.index("y_e_cross")
+    assert H[1, 1] == pytest.approx(G[row, cols[0]] + 1j * w * G[row, cols[1]]
+                                    + (1j * w) ** 2 * G[row, cols[2]], abs=1e-9)
+    frd = lin.frd(np.array([0.1, w]))
+    assert frd.input_labels == ["U_along", "U_cross", "U_vertical"]
+    assert frd.output_labels == ["x_e_along", "y_e_cross", "z_e_vertical"]
+    text = repr(lin)
+    assert len(text) <= 300 and "ismc" in text and "straight" in text
+    assert f"A {lin.A.shape[0]}x{lin.A.shape[1]}" in text and "B" in text
+
+
+def test_certificate_repr_is_short_and_says_the_verdict(small_cert):
+    text = repr(small_cert)
+    worst = max(small_cert.entries, key=lambda e: e["sup"])
+    assert len(text) <= 300 and "\n" not in text
+    assert text.startswith("Certificate(holds: sup ") and f"{small_cert.sup:.4f}" in text
+    assert f"{worst['trim']}/{worst['axis']}" in text and small_cert.scenario in text

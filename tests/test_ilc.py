@@ -244,7 +244,7 @@ def test_plots(learned):
     fig = learned.plot("learning_curve")
     assert isinstance(fig, Figure) and fig.axes[0].get_yscale() == "log"
     assert len(fig.axes[0].lines) == 6
-    fig2 = learned.plot("signals")
+    fig2 = learned.plot("learned_signals")
     assert len(fig2.axes) == 3 and len(fig2.axes[0].lines) == len(learned.inputs) + 1
     _, ax = plt.subplots()
     assert learned.plot("learning_curve", ax=ax) is ax.figure

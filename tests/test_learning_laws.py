@@ -241,11 +241,13 @@ def test_learn_takes_strict_and_noise_for_every_law_with_a_spec(sc):
     assert r.info["method"] == "model" and len(r.trials) == 2
     assert r.info["noise"]["position_std_m"] == 0.01
     assert auvctl.learn(spec).info["method"] == "robust"
-    # strict reaches every law's trials: the paper start exceeds the q bound at once
-    with pytest.raises(L.LearningError, match="strict"):
-        auvctl.learn(spec.replace(strict=True))
-    with pytest.raises(L.LearningError, match="strict"):
-        auvctl.learn(sc, 1, method="gradient", strict=True)
+    # strict judges t >= 100 s: the paper start's q spike at 0.19 s does not stop the run
+    assert len(auvctl.learn(spec.replace(strict=True)).trials) == 2
+    # ... a yaw-rate bound below the helix's own rate does, for every law's trials
+    tight = sc.replace(duration=120.0, limits=dataclasses.replace(sc.limits, qr_max=0.01))
+    for method in ("robust", "gradient"):
+        with pytest.raises(L.LearningError, match="strict"):
+            auvctl.learn(tight, 1, method=method, strict=True)
 
 
 def test_a_law_from_an_installed_package_is_registered(monkeypatch, capsys):

@@ -3,7 +3,15 @@
 import numpy as np
 import pytest
 
-from auvctl.metrics import AXES, RunningMetrics, compute, wrap_deg
+from auvctl.metrics import (
+    AXES,
+    SUBTOTAL_KEYS,
+    RunningMetrics,
+    compute,
+    subtotals,
+    with_subtotals,
+    wrap_deg,
+)
 
 
 def test_mae_mse_hand_example():
@@ -96,3 +104,55 @@ def test_running_metrics_without_samples_is_an_error():
     r = RunningMetrics().add(np.array([0.0, 50.0]), np.zeros((2, 5)))
     with pytest.raises(ValueError, match="no samples with t >= 100.*ends at 50.00 s"):
         r.result()
+
+
+def test_subtotals_are_the_sums_of_the_axes_in_their_units():
+    rng = np.random.default_rng(3)
+    t = np.arange(100.0, 150.0, 0.5)
+    e = rng.normal(scale=[0.1, 0.2, 0.05, 0.01, 0.02], size=(len(t), 5))   # m, m, m, rad, rad
+    m = compute(t, e)
+    deg = np.degrees(e[:, 3:5])
+    # position in m, angle in degrees (the units of the total)
+    assert m.position_mae == pytest.approx(np.abs(e[:, :3]).mean(axis=0).sum(), rel=1e-12)
+    assert m.angle_mae == pytest.approx(np.abs(deg).mean(axis=0).sum(), rel=1e-12)
+    assert m.angle_mse == pytest.approx((deg ** 2).mean(axis=0).sum(), rel=1e-12)
+    assert m.position_mae == m.mae["x"] + m.mae["y"] + m.mae["z"]          # identity
+    assert m.angle_mae == m.mae["theta"] + m.mae["psi"]
+    assert m.position_mse == m.mse["x"] + m.mse["y"] + m.mse["z"]
+    assert m.angle_mse == m.mse["theta"] + m.mse["psi"]
+    assert m.position_mae + m.angle_mae == pytest.approx(m.total_mae, rel=1e-14)
+    assert m.position_mse + m.angle_mse == pytest.approx(m.total_mse, rel=1e-14)
+    d = m.to_dict()
+    assert list(d) == ["mae", "mse", "total_mae", "position_mae", "angle_mae", "total_mse",
+                       "position_mse", "angle_mse"]
+    assert [d[k] for k in SUBTOTAL_KEYS] == [m.position_mae, m.angle_mae, m.position_mse,
+                                             m.angle_mse]
+
+
+def test_subtotals_of_arrays_and_of_a_record_without_them():
+    mae = {a: np.array([1.0, 2.0]) * (i + 1) for i, a in enumerate(AXES)}   # 1, 2, 3, 4, 5
+    sub = subtotals(mae)
+    assert set(sub) == {"position_mae", "angle_mae"}
+    np.testing.assert_array_equal(sub["position_mae"], [6.0, 12.0])
+    np.testing.assert_array_equal(sub["angle_mae"], [9.0, 18.0])
+    old = {"mae": {a: float(i + 1) for i, a in enumerate(AXES)},
+           "mse": {a: float(10 * (i + 1)) for i, a in enumerate(AXES)},
+           "total_mae": 15.0, "total_mse": 150.0}
+    new = with_subtotals(old)
+    assert (new["position_mae"], new["angle_mae"]) == (6.0, 9.0)
+    assert (new["position_mse"], new["angle_mse"]) == (60.0, 90.0)
+    assert {k: new[k] for k in old} == old and with_subtotals(None) is None
+
+
+def test_paper_subtotals_from_the_published_axes():
+    from auvctl.paper import paper_tables
+    col = paper_tables()["table3"]["DIARC"]       # 0.0328 + 0.1296 + 0.0538; 0.6349 + 1.2420
+    assert (col["position_mae"], col["angle_mae"]) == (0.2162, 1.8769)
+    for key, table in paper_tables().items():
+        if key == "meta":
+            continue
+        for m in table.values():
+            assert m["position_mae"] == pytest.approx(m["mae"]["x"] + m["mae"]["y"]
+                                                      + m["mae"]["z"], abs=1e-12)
+            assert m["position_mae"] + m["angle_mae"] == pytest.approx(m["total_mae"],
+                                                                       abs=2e-4)

@@ -250,6 +250,43 @@ def test_classify_diverged():
     assert mc.classify(t[:10], err[:10])["diverged"] is False     # never reaches 100 s
 
 
+def test_why_ismc_leaves_the_path_on_seed0_sample13():
+    """Seed 0, sample 13 (helical dive, Disturbance 1): ISMC leaves the path with or without
+    the start-up blend. Its belief has m11/m33 = 0.986 (the truth 0.811): ν̇_d holds the
+    previous τ (the algebraic loop, broken along the belief flow), and q̇_d's −α̈ feeds
+    τ2_prev back with gain ≈ m11/m33 of that model (heave: m33 ẇ = m11 u q + …), so at this
+    belief the pitch law is a near-integrator of its own output (1/(1 − g) ≈ 70 against 5.3
+    at the truth) and chatters between the limits. A property of the shared kinematics law
+    (guidance.kinematics_law), not of ISMC's surface or of the blend."""
+    import casadi as ca
+
+    from auvctl import controllers, startup
+    from auvctl.simulator import Z_TAU_PREV, build_step, carried_state, simulate, world_vector
+
+    base = Scenario.paper("helical", 1, duration=150.0)
+    scn = mc.sample_scenario(base, mc.sample_draws(0, 13, len(base.disturbance.phase)))
+    b, t = scn.belief.params, scn.true_params
+    assert b.m11 / b.m33 == pytest.approx(0.9858, abs=1e-4) and t.m11 / t.m33 < 0.82
+    law = controllers.make("ismc")
+    step = build_step(scn, law)
+    z = ca.SX.sym("z", step.size1_in(0))
+    tau_next = step(z, 10.0, ca.DM.zeros(9), world_vector(scn))[0][Z_TAU_PREV]
+    gain = ca.Function("g", [z], [tau_next, ca.jacobian(tau_next, z)[:, Z_TAU_PREV]])
+    z0 = carried_state(scn, law)                      # on the path at t = 10 s, cruising,
+    z0[0:3] = scn.trajectory.position(10.0)           # w = 0: u²/(u² + w²) = 1
+    z0[3:5] = scn.trajectory.angles(10.0)[0:2]
+    z0[5] = scn.trajectory.U_d(10.0)
+    tau, J = (np.array(v) for v in gain(z0))
+    tau_max = np.asarray(scn.limits.tau_max)
+    assert 0 < tau[0, 0] < tau_max[0] and np.all(np.abs(tau[1:, 0]) < tau_max[1:])  # unsaturated
+    assert J[1, 1] == pytest.approx(b.m11 / b.m33, abs=2e-3)
+    assert J[2, 2] == pytest.approx(b.m11 / b.m22, abs=5e-3)      # yaw: ṙ_d's −β̈, the same
+    assert J[0, :].tolist() == [0.0, 0.0, 0.0]        # surge has no such loop
+    for blend in (None, startup.blend_input(scn)):
+        run = simulate(scn, "ismc", ilc=blend)
+        assert mc.classify(run.t, run.errors)["diverged"]
+
+
 def _fake_record(sample, total, diverged=False, error=None):
     if error is not None:
         rec = mc._failed(error)

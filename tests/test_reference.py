@@ -247,3 +247,49 @@ def test_trajectory_rejects_bad_functions():
     for bad in (0.0, -1.0, math.inf, math.nan):
         with pytest.raises(ValueError, match="duration"):
             Trajectory(lambda t: (t, 0 * t, 0 * t), bad)
+
+
+# --- numpy functions on the CasADi time symbol (issue 17, item 8) -------------------------
+
+def _np_wave(t):
+    return 1.5 * t, 10 * np.sin(0.01 * t) + np.sqrt(t * t + 1.0), 5.0 + np.exp(0.0 * t)
+
+
+def _ca_wave(t):
+    return 1.5 * t, 10 * ca.sin(0.01 * t) + ca.sqrt(t * t + 1.0), 5.0 + ca.exp(0.0 * t)
+
+
+def test_numpy_functions_on_the_time_symbol_work_without_casadi_notice():
+    import warnings
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")                 # CasADi's notice would show here
+        traj = Trajectory(_np_wave, 100.0, name="np")
+        expr = traj.expr(ca.SX.sym("t"))
+    assert not [w for w in caught if "casadi" in str(w.message)], [str(w.message) for w in caught]
+    assert expr.shape == (3, 1)
+    ref = Trajectory(_ca_wave, 100.0, name="ca")
+    ts = np.linspace(0.0, 100.0, 11)
+    np.testing.assert_allclose(traj.position(ts), ref.position(ts), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(traj.angles(ts), ref.angles(ts), rtol=0, atol=1e-12)
+
+
+def test_a_numpy_array_or_casadi_column_is_three_outputs():
+    ts = np.array([0.0, 3.0])
+    want = Trajectory(lambda t: (t, 0 * t + 2.0, 0 * t + 5.0), 10.0).position(ts)
+    for f in (lambda t: np.array([t, 0 * t + 2.0, 5.0]), lambda t: ca.vertcat(t, 2.0, 5.0)):
+        np.testing.assert_array_equal(Trajectory(f, 10.0).position(ts), want)
+
+
+@pytest.mark.parametrize("func, why", [
+    (lambda t: (t, np.polyval([0.001, 0.0], t), 5.0),
+     "calls numpy.polyval on the CasADi time symbol, and CasADi has no equivalent"),
+    (lambda t: (t, math.sin(0.01 * t), 5.0), "gives y_d = NaN for the CasADi time symbol"),
+    (lambda t: (t, 1.0 if t > 10 else 0.0, 5.0), "use ca.if_else(condition, a, b)"),
+])
+def test_what_casadi_cannot_take_is_one_clear_line(func, why):
+    from auvctl.errors import FieldError
+    with pytest.raises(FieldError) as info:
+        Trajectory(func, 10.0, name="mine")
+    text = str(info.value)
+    assert info.value.field == "trajectory" and why in text and "\n" not in text
+    assert "FutureWarning" not in text and len(text) < 400

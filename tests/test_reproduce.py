@@ -10,11 +10,22 @@ import pytest
 
 from auvctl import files, paper
 from auvctl.cli import main
-from auvctl.report import paper_summary
+from auvctl.report import paper_summary, table_doc, tables_markdown
 from auvctl.reproduce import LOG_EVERY, run_cases
 
-METRIC_KEYS = {"mae", "mse", "total_mae", "total_mse"}
+METRIC_KEYS = {"mae", "mse", "total_mae", "total_mse", "position_mae", "angle_mae",
+               "position_mse", "angle_mse"}
 AXES = {"x", "y", "z", "theta", "psi"}
+
+
+def assert_subtotals(m):
+    """position = x + y + z and angle = θ + ψ of the same record, and their sum the total."""
+    for kind in ("mae", "mse"):
+        v = m[kind]
+        assert m[f"position_{kind}"] == pytest.approx(v["x"] + v["y"] + v["z"], rel=1e-12)
+        assert m[f"angle_{kind}"] == pytest.approx(v["theta"] + v["psi"], rel=1e-12)
+        assert m[f"position_{kind}"] + m[f"angle_{kind}"] == pytest.approx(
+            m[f"total_{kind}"], abs=2e-4)          # the paper's totals are rounded
 
 
 @pytest.fixture(scope="module")
@@ -58,6 +69,8 @@ def test_tables_json_shape_and_ratios(table4):
     for side in ("ours", "paper"):
         for m in t4[side].values():
             assert set(m) == METRIC_KEYS and set(m["mae"]) == AXES == set(m["mse"])
+            assert_subtotals(m)
+            assert list(m)[2:5] == ["total_mae", "position_mae", "angle_mae"]
     assert t4["paper"] == {c: paper.paper_tables()["table4"][c] for c in cols}
     runs = {(r["controller"], r["iteration"]): r["metrics"] for r in doc["runs"]}
     assert t4["ours"]["LARC-1"] == runs[("larc", 1)] and t4["ours"]["ISMC"] == runs[("ismc", 0)]
@@ -65,16 +78,26 @@ def test_tables_json_shape_and_ratios(table4):
              "DIARC/ISMC": ("DIARC", "ISMC"), "LARC-2/LARC-1": ("LARC-2", "LARC-1")}
     for side in ("ours", "paper"):
         r = t4["ratios"][side]
-        assert set(r) == set(names) | {f"{k}_mse" for k in names}
+        assert set(r) == {f"{k}{s}" for k in names
+                          for s in ("", "_mse", "_position_mae", "_angle_mae")}
         for k, (a, b) in names.items():       # each side from its own table
             assert r[k] == pytest.approx(t4[side][a]["total_mae"] / t4[side][b]["total_mae"],
                                          rel=1e-12)
             assert r[f"{k}_mse"] == pytest.approx(
                 t4[side][a]["total_mse"] / t4[side][b]["total_mse"], rel=1e-12)
+            for sub in ("position_mae", "angle_mae"):
+                assert r[f"{k}_{sub}"] == pytest.approx(
+                    t4[side][a][sub] / t4[side][b][sub], rel=1e-12)
     assert t4["ratios"]["paper"]["LARC-2/LARC-1"] == pytest.approx(1.0766 / 1.5504)
     md = (out / "tables.md").read_text()
     assert max(len(line) for line in md.splitlines()) <= 100
     assert "## Table 4" in md and "| LARC-2/LARC-1" in md
+    row = next(ln for ln in md.splitlines() if ln.startswith("| Position MAE [m]"))
+    cells = [c.strip() for c in row.strip("|").split("|")][1:]     # LARC-2, paper, LARC-1, …
+    assert cells[1] == f"{t4['paper']['LARC-2']['position_mae']:.4f}" == "0.1051"
+    assert cells[4] == f"{t4['ours']['DIARC']['position_mae']:.4f}"
+    summary = (out / "summary.txt").read_text()
+    assert "pos [m]" in summary.splitlines()[0] and "ang [deg]" in summary.splitlines()[0]
 
 
 def test_case_folder_and_size(table4):
@@ -136,10 +159,25 @@ def test_certificate_round_trip(tmp_path):
 
 
 def test_summary_fits_100_columns_and_names_cases():
-    cases = run_cases(("ismc", "diarc", "larc"), ("combined-d1",), duration=120.0, iterations=1)
+    cases = run_cases(("ismc", "diarc", "larc"), ("combined-d1",), duration=120.0, iterations=2)
     text = paper_summary(cases)
     assert max(len(line) for line in text.splitlines()) <= 100
     assert "combined-d1 (—)" in text          # 120 s is not the paper's case: no table
+    # Tables 1–3 carry LARC-2 beside the paper's LARC (= LARC-1), with no paper value for it
+    key, doc = table_doc("combined-d1", cases[0][1])
+    assert key == "table1" and list(doc["ours"]) == ["LARC-2", "LARC", "DIARC", "ISMC"]
+    trials = {r.iteration: r.metrics for r in cases[0][1] if r.controller == "larc"}
+    assert doc["ours"]["LARC-2"] == trials[2].to_dict()
+    assert doc["ours"]["LARC"] == trials[1].to_dict()
+    assert doc["paper"]["LARC-2"] is None and doc["paper"]["LARC"]["total_mae"] == 1.4208
+    ours = doc["ratios"]["ours"]
+    assert ours["LARC-2/LARC-1"] == pytest.approx(trials[2].total_mae / trials[1].total_mae)
+    assert "LARC-2/LARC-1" not in doc["ratios"]["paper"]
+    md = tables_markdown({key: doc})
+    assert max(len(line) for line in md.splitlines()) <= 100
+    header = next(ln for ln in md.splitlines() if ln.startswith("| Index"))
+    assert [c.strip() for c in header.strip("|").split("|")][1::2] == list(doc["ours"])
+    assert "LARC-2" in text and "LARC-2/LARC-1" in text
     with pytest.raises(ValueError, match="helical-1"):
         run_cases(("ismc",), ("helical-1",))
 

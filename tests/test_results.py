@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import json
+from pathlib import Path
+
 import matplotlib
 
 matplotlib.use("Agg")
@@ -82,3 +85,96 @@ def test_learning_runs_see_every_sample(short_case):
     from auvctl.reproduce import learn_stored
     full = learn_stored(short_case.scenario, 1, log_every=4, keep_feedforward=True)
     np.testing.assert_array_equal(full.feedforward, ref.feedforward)
+
+
+# --------------------------------------------------------------------------- one output format
+
+def _pngs(folder) -> dict:
+    return {p.name: p.read_bytes() for p in sorted(Path(folder).glob("*.png"))}
+
+
+def test_reproduce_case_folder_round_trip_and_plot(short_case, tmp_path, capsys):
+    """A reproduce-style case folder (save_case) holds the learning run and redraws to the
+    same PNGs; LARC-0 (= DIARC) is stored once."""
+    from auvctl.cli import main
+    from auvctl.spec import RunSpec
+
+    folder = tmp_path / "combined-d1"
+    cfg = files.make_config(RunSpec(trajectory="combined", duration=120.0), short_case.results,
+                            command="reproduce")
+    files.save_case(folder, short_case, cfg)
+    case = files.read_case(folder)
+    assert case.command == "reproduce"
+    assert case.dataset.attrs["format_version"] == files.LAYOUT_VERSION
+    assert np.all(np.isnan(case.dataset["state"].sel(controller="larc", iteration=0).values))
+    runs = {(r.controller, r.iteration): r for r in case.runs}
+    live = {(r.controller, r.iteration): r for r in short_case.results}
+    assert set(runs) == set(live)
+    for key, r in live.items():
+        np.testing.assert_array_equal(runs[key].state, r.state)
+        assert runs[key].metrics == r.metrics
+    lrn = case.learning["larc"]
+    assert lrn.base == "diarc" and lrn.info["method"] == "serial"
+    for got, want in zip(lrn.inputs, short_case.learning.inputs, strict=True):
+        np.testing.assert_array_equal(got, want[:, :3])
+    np.testing.assert_array_equal(lrn.feedforward_full, short_case.learning.feedforward)
+    before = _pngs(folder)
+    assert "learning_curve.png" in before and any(n.startswith("fig03") for n in before)
+    for p in folder.glob("*.png"):
+        p.unlink()
+    assert main(["plot", str(folder), "--quiet"]) == 0, capsys.readouterr().err
+    assert _pngs(folder) == before
+
+
+def test_save_run_thins_to_4_hz_and_reads_back(short_case, tmp_path):
+    """save_run (the examples' writer) stores every STORED_DT s of full-rate results; the
+    metrics and the learned feedforward stay full-rate."""
+    from auvctl.spec import RunSpec
+
+    cfg = files.make_config(RunSpec(trajectory="combined", duration=120.0), short_case.results)
+    files.save_run(tmp_path / "r", short_case.results, cfg, figures=False,
+                   learning=[short_case.learning])
+    case = files.read_case(tmp_path / "r")
+    every = files.stored_every(0.01)
+    assert every == 25 and case.command == "simulate"
+    runs = {(r.controller, r.iteration): r for r in case.runs}
+    for r in short_case.results:
+        got = runs[(r.controller, r.iteration)]
+        np.testing.assert_array_equal(got.t, r.t[::every])
+        np.testing.assert_array_equal(got.errors, r.errors[::every])
+        assert got.metrics == r.metrics
+    np.testing.assert_array_equal(case.learning["larc"].feedforward_full,
+                                  short_case.learning.feedforward)
+    assert sorted(p.name for p in (tmp_path / "r").iterdir()) == [
+        "config.json", "metrics.json", files.TIMESERIES_FILE]
+
+
+def test_plot_needs_no_model_file(tmp_path, capsys, monkeypatch):
+    """A run of a vehicle from a model file redraws after the file is gone: the folder
+    carries the vehicle's name, θ entries, bounds and limits."""
+    import shutil
+
+    import auvctl.plots.tracking
+    from auvctl.cli import main
+
+    model = tmp_path / "lift.py"
+    shutil.copy(Path(__file__).resolve().parents[1] / "examples" / "models"
+                / "paper_with_yaw_lift.py", model)
+    out = tmp_path / "run"
+    code = main(["simulate", "--model", str(model), "--controller", "diarc", "--duration",
+                 "20", "--dt", "0.05", "--out", str(out), "--quiet"])
+    assert code == 0, capsys.readouterr().err
+    before = _pngs(out)
+    assert "parameter_estimates_diarc.png" in before
+    theta = json.loads(files.read_dataset(out / files.TIMESERIES_FILE).attrs["theta_json"])
+    assert "Nur" in theta["names"][2] and theta["vehicle"] == "paper + yaw lift"
+    model.unlink()
+
+    def boom(*a, **k):
+        raise AssertionError("auvctl plot must not load a model file")
+
+    monkeypatch.setattr(auvctl.plots.tracking, "vehicle_from_record", boom)
+    for p in out.glob("*.png"):
+        p.unlink()
+    assert main(["plot", str(out), "--quiet"]) == 0, capsys.readouterr().err
+    assert _pngs(out) == before

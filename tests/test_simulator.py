@@ -53,8 +53,11 @@ def test_violations_recorded_and_strict_raises():
     v = r.violations["r"]
     assert v["count"] > 0 and 0.0 <= v["first_t"] < 20.0
     assert r.violations["pitch"]["count"] == 0
-    with pytest.raises(SimulationError, match="bound on"):
-        simulate(short(limits=lim), "ismc", strict=True)
+    with pytest.raises(SimulationError, match="bound on [qr] violated after t = 5 s"):
+        simulate(short(limits=lim), "ismc", strict=True, t_start=5.0)
+    # strict judges the metrics' window only: a violation before t_start is recorded
+    early = simulate(short(limits=lim), "ismc", strict=True, t_start=1e3)
+    assert early.violations["r"]["count"] == v["count"]
 
 
 @pytest.mark.parametrize("traj,dist", [("combined", 1), ("combined", 2), ("helical", 1),

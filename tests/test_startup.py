@@ -77,16 +77,20 @@ def test_initial_error_matches_eq5_and_the_simulator(off_path, eq36):
 def test_adjusted_initial_error_is_zero(off_path, blend):
     assert blend.shape == (off_path.n_steps, N_ILC)
     e0 = startup.initial_path_error(off_path)
-    assert np.array_equal(blend[0, ILC_ETA], e0)
+    assert abs(e0[0]) > 1.0                         # the start has an along-track error too
+    assert np.array_equal(startup.blend_offset(off_path), [0.0, e0[1], e0[2]])
+    assert np.array_equal(blend[0, ILC_ETA], [0.0, e0[1], e0[2]])
     assert np.array_equal(blend[0, ILC_ETA_DOT], np.zeros(3))
     assert np.array_equal(blend[0, ILC_ETA_DDOT], np.zeros(3))
     run = simulate(off_path, "diarc", ilc=blend)
-    # η_1e(0) − η_ILC(0) = 0: every law starts with zero adjusted position error (Eq. 5)
-    assert np.max(np.abs(run.errors[0, 0:3] - blend[0, ILC_ETA])) < 1e-12
+    # cross-track and vertical: η_1e(0) − η_ILC(0) = 0, so θ_LOS(0) = ψ_LOS(0) = 0 (Eq. 13);
+    # the along-track error is left to the surge law (never shifted, at any time)
+    assert np.max(np.abs(run.errors[0, 1:3] - blend[0, 1:3])) < 1e-12
+    assert np.all(blend[:, [0, 3, 6]] == 0.0)
     # gone by T: zero shift, rate and acceleration from t = 30 s on
     t = np.arange(off_path.n_steps) * off_path.dt
     assert np.all(blend[t >= 30.0] == 0.0)
-    assert np.all(np.abs(blend[(t > 0) & (t < 30.0), 0:3]) > 0)
+    assert np.all(np.abs(blend[(t > 0) & (t < 30.0), 1:3]) > 0)
 
 
 def test_rates_are_consistent_by_finite_differences(blend, off_path):
@@ -130,10 +134,38 @@ def test_blend_reduces_the_start_up_peak(off_path, blend, law):
         peak_plain = np.max(np.abs(plain.nu_d[:k, col]))
         peak_blend = np.max(np.abs(blended.nu_d[:k, col]))
         assert peak_blend < 0.3 * peak_plain, (col, peak_plain, peak_blend)
+    # no speed demand beyond the vehicle's top speed (X_u u + X_uu u² = τ1max: 2.5 m/s): the
+    # along-track error is not shifted (a reference shifted onto the vehicle but moving at U_d
+    # while it starts at rest asked DIARC for u_d = 3.6 m/s here)
+    p, tau1_max = off_path.true_params, off_path.limits.tau_max[0]
+    top = (-p.Xu + math.sqrt(p.Xu ** 2 + 4 * p.Xuu * tau1_max)) / (2 * p.Xuu)
+    assert np.max(blended.nu_d[:k, 0]) < top
     tau2_max = off_path.limits.tau_max[1]
     sat = [np.mean(np.abs(r.tau[:k, 1]) >= tau2_max) for r in (plain, blended)]
     assert sat[1] <= sat[0]
     assert blended.metrics.total_mae < 1.05 * plain.metrics.total_mae
+
+
+def test_blend_does_not_drive_the_monte_carlo_sample_off_the_path():
+    """``auvctl montecarlo`` seed 0, sample 13 (helical dive, Disturbance 1): DIARC stays on
+    the path without the blend (max |η_1e| after 100 s ≈ 0.18 m). Shifting the along-track
+    error too put the reference 1.2 m ahead at the path speed while the vehicle was at rest:
+    u_d overshot to 3.35 m/s and the run left the path at t ≈ 24 s (101 m at t = 150 s).
+    With the cross-track and vertical components only it behaves as without the blend."""
+    from auvctl.montecarlo import classify, sample_draws, sample_scenario
+
+    base = Scenario.paper("helical", 1, duration=150.0)       # the study's dt = 0.01 s
+    scn = sample_scenario(base, sample_draws(0, 13, len(base.disturbance.phase)))
+    blend = startup.blend_input(scn)
+    assert blend is not None and np.allclose(startup.initial_path_error(scn),
+                                             [1.242, -2.149, 0.223], atol=1e-3)
+    runs = {on: simulate(scn, "diarc", ilc=blend if on else None) for on in (True, False)}
+    got = {on: classify(r.t, r.errors) for on, r in runs.items()}
+    assert got[False]["max_error"] < 0.3
+    assert not got[True]["diverged"] and got[True]["max_error"] < 0.3
+    assert abs(got[True]["max_error"] - got[False]["max_error"]) < 0.05
+    # the blend asks for no more speed than the start without it
+    assert np.max(runs[True].nu_d[:, 0]) <= np.max(runs[False].nu_d[:, 0]) + 0.1
 
 
 # ------------------------------------------------------------------ command line
@@ -152,4 +184,5 @@ def test_simulate_cli_states_the_blend(capsys):
     assert main(argv[:-3] + ["--quiet"]) == 0
     assert "start-up blend" not in capsys.readouterr()[0]
     assert main([*argv[:-2], "--quiet", "--initial", "2.7,-1.2,6.3"]) == 0
-    assert "start-up blend: the initial path error is removed" in capsys.readouterr()[0]
+    assert ("start-up blend: the initial cross-track and vertical error is removed"
+            in capsys.readouterr()[0])

@@ -537,3 +537,137 @@ def test_describe_rejects_unknown_format():
     with pytest.raises(ValueError, match="allowed: text, latex, json"):
         describe(PAPER, "html")
     assert resolve("paper") is PAPER
+
+
+# ------------------------------------- vehicle-aware defaults and the pre-run checks (prerun)
+
+TORPEDO = MODELS / "torpedo_like.py"
+REMUS_GAINS = MODELS / "remus100_gains.json"
+
+
+def test_prerun_warning_names_d_max_the_limits_and_what_to_change():
+    run = RunSpec(model=str(TORPEDO), duration=150.0).build()
+    assert len(run.warnings) == 1
+    w = run.warnings[0]
+    assert isinstance(w, auvctl.errors.FieldError) and w.field == "gains"
+    assert w.value == "the paper's built-in gains"
+    assert w.why.startswith("D_max = (110, 50, 50) exceeds 0.5 × the input limits (40, 5, 5)"
+                            " of vehicle 'torpedo-like' in surge, pitch, yaw (give --gains "
+                            "with D_max ≤ (20, 2.5, 2.5))")
+    # the inertias (32 kg, 8.3 kg·m², 8.3 kg·m²: 0.149, 0.104, 0.104 × the paper's)
+    assert "(0.149, 0.104, 0.104) × the paper's, beyond 2× in surge, pitch, yaw" in w.why
+    # Disturbance 1 along the helical dive peaks at 73.3 N and 41.2 N·m
+    assert "--disturbance 1: the disturbance peaks at (73.3, 41.2, 41.2)" in w.why
+    assert w.why.endswith('see docs/vehicles.md, "Gains and disturbance for a new vehicle"')
+    assert "\n" not in w.why
+
+
+def test_strict_raises_the_warning_from_build():
+    with pytest.raises(auvctl.prerun.SetupWarning) as info:
+        RunSpec(model=str(TORPEDO), duration=150.0, strict=True).build()
+    assert info.value.field == "gains" and "D_max = (110, 50, 50)" in info.value.why
+    assert str(RunSpec(model=str(TORPEDO), duration=150.0).build().warnings[0]) == \
+        str(info.value)
+
+
+@pytest.mark.parametrize("fields", [
+    {}, {"trajectory": "combined"}, {"disturbance": "2"},
+    {"trajectory": "combined", "disturbance": "2", "controller": ("diarc", "larc")},
+    {"model": str(LIFT)},
+    {"model": str(REMUS)},                              # its declared gains and disturbance
+    {"model": str(REMUS), "disturbance": f"{REMUS}:current",
+     "gains": json.loads(REMUS_GAINS.read_text())},
+    {"model": str(REMUS), "disturbance": "none"},
+], ids=["paper", "combined", "d2", "larc", "yaw-lift", "remus", "remus-explicit",
+        "remus-none"])
+def test_no_warning_for_the_tuned_setups(fields):
+    run = RunSpec(duration=150.0, strict=True, **fields).build()     # strict: would raise
+    assert run.warnings == []
+
+
+def test_the_factor_and_the_ratio_are_the_stated_bounds():
+    at = RunSpec(duration=150.0, gains={"diarc": {"D_max": [400, 100, 100]}}).build()
+    assert at.warnings == []                                # exactly 0.5 × (800, 200, 200)
+    over = RunSpec(duration=150.0, gains={"diarc": {"D_max": [400, 100.5, 100]}}).build()
+    assert over.warnings[0].field == "gains" and " in pitch (" in over.warnings[0].why
+    assert over.warnings[0].value == "the given gains"
+    assert RunSpec(duration=150.0, vehicle={"m11": 429.0}).build().warnings == []
+    heavy = RunSpec(duration=150.0, vehicle={"m11": 431.0}).build().warnings
+    assert len(heavy) == 1 and "beyond 2× in surge (" in heavy[0].why
+    light = RunSpec(duration=150.0, vehicle={"m55": 39.0}).build().warnings
+    assert "beyond 2× in pitch (" in light[0].why
+    # given DIARC gains: the inertia check is about the built-in ones only
+    assert RunSpec(duration=150.0, vehicle={"m11": 431.0}, controller=("diarc",),
+                   gains={"diarc": {"k": [2, 90, 12.5]}}).build().warnings == []
+
+
+def test_a_disturbance_beyond_the_limits_is_named():
+    w = RunSpec(model=str(REMUS), duration=150.0, disturbance="1").build().warnings
+    assert len(w) == 1 and w[0].field == "disturbance" and w[0].value == "1"
+    assert "above 0.5 × the input limits (40, 5, 5) in surge, pitch, yaw" in w[0].why
+
+
+def test_gains_for_another_vehicle_are_named():
+    gains = json.loads(REMUS_GAINS.read_text())
+    assert gains["vehicle"] == "remus100"
+    w = RunSpec(duration=150.0, gains=gains).build().warnings
+    assert len(w) == 1 and w[0].why.startswith("they are for vehicle 'remus100', not 'paper'")
+    with pytest.raises(auvctl.errors.FieldError, match="vehicle must be the name"):
+        RunSpec(gains={"vehicle": 3})
+
+
+def test_model_file_gains_and_disturbance_are_its_defaults(tmp_path):
+    gains = json.loads(REMUS_GAINS.read_text())
+    run = RunSpec(model=str(REMUS), duration=150.0, controller=("diarc", "ismc")).build()
+    assert run.spec.gains == gains                          # recorded inline (config.json)
+    assert run.spec.disturbance == f"{REMUS.resolve()}:current"
+    assert run.files["disturbance"]["function"] == "current"
+    assert run.laws[0].gains.k == (0.3, 9.4, 1.3) and run.laws[0].gains.D_max == (4, 1.5, 1.5)
+    assert run.laws[1].gains.D_max == (4, 1.5, 1.5)        # ISMC by the stated rule
+    assert "gains: the model file's (remus100_gains.json)" in run.notes
+    assert RunSpec(model=str(REMUS)).base_law().gains.eps == (440, 312, 312)
+    # the user's gains and disturbance win; the paper's vehicle declares none
+    mine = RunSpec(model=str(REMUS), duration=150.0, disturbance="none",
+                   gains={"diarc": {**gains["diarc"], "k": [0.2, 9.0, 1.0]}}).build()
+    assert mine.laws and mine.spec.gains["diarc"]["k"] == [0.2, 9.0, 1.0]
+    assert mine.spec.disturbance == "none" and "gains: the model" not in " ".join(mine.notes)
+    paper = RunSpec(duration=150.0).build()
+    assert paper.spec.gains is None and paper.spec.disturbance == "1"
+    # an inline dict works as the file does, and a re-run of the resolved spec is the same
+    model = write_model(tmp_path, REMUS.read_text().replace(
+        'gains = "remus100_gains.json"', f"gains = {gains!r}"), "inline.py")
+    again = RunSpec(model=str(model), duration=150.0).build()
+    assert again.spec.gains == gains
+    assert RunSpec.from_dict(again.spec.to_dict()).build().spec == again.spec
+
+
+@pytest.mark.parametrize("line,why", [
+    ('gains = "missing.json"', "gains = 'missing.json': no such file"),
+    ("gains = 3", "gains = 3; allowed: a dict"),
+    ('gains = {"diarc": {"kk": [1, 2, 3]}}', "its gains: diarc must be an object with keys"),
+    ('gains = {"lqr": {}}', "allowed: a dict"),
+    ('disturbance = "gust"', "disturbance = 'gust': the file defines no function 'gust'"),
+    ("disturbance = 3", "disturbance = 3; allowed: none, 1, 2 or the name of a function"),
+])
+def test_bad_default_declarations_are_refused_in_one_line(tmp_path, capsys, line, why):
+    declared = {"gains": '    gains = "remus100_gains.json"',
+                "disturbance": '    disturbance = "current"'}[line.split()[0]]
+    text = REMUS.read_text().replace(declared, f"    {line}")
+    assert text != REMUS.read_text()
+    model = write_model(tmp_path, text, "bad_defaults.py")
+    code = main(["simulate", "--model", str(model), "--duration", "5", "--dt", "0.05",
+                 "--sim-path", "vm", "--quiet"])
+    err = capsys.readouterr().err
+    assert code == 2 and len(err.strip().splitlines()) == 1, err
+    assert err.startswith("auvctl simulate: error: --model: ") and why in err, err
+
+
+def test_a_model_with_a_gains_file_pickles_without_it(tmp_path):
+    path = write_model(tmp_path, REMUS.read_text(), "remus_copy.py")
+    (tmp_path / "remus100_gains.json").write_text(REMUS_GAINS.read_text())
+    vehicle = load_vehicle(path)
+    assert vehicle.default_gains() == json.loads(REMUS_GAINS.read_text())
+    blob = pickle.dumps(vehicle)
+    (tmp_path / "remus100_gains.json").unlink()
+    path.unlink()
+    assert pickle.loads(blob).sizes == (4, 5, 4)

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import re
 import sys
 import time
 import warnings
@@ -28,18 +29,20 @@ FLAGS = {
     "gains": "--gains",
     "sim_path": "--sim-path", "iterations": "--iterations", "base": "--base",
     "ilc_gains": "--ilc-gains", "ilc_cutoff": "--ilc-cutoff", "ilc_window": "--ilc-window",
-    "ilc_init": "--ilc-init", "ilc_method": "--ilc-method", "startup_blend": "--startup-blend",
+    "ilc_init": "--ilc-init", "ilc_method": "--ilc-method", "ilc_design": "--ilc-design",
+    "startup_blend": "--startup-blend",
     "startup_time": "--startup-time", "log_dt": "--log-dt",
     # study and output options
     "runs": "--runs", "workers": "--workers", "scheduler": "--scheduler", "cases": "--cases",
     "out": "--out", "config": "--config",
 }
 METAVARS = {
-    "trajectory": "{combined,helical,FILE.py:FUNC}", "disturbance": "{none,1,2,FILE.py:FUNC}",
+    "trajectory": "{combined,helical,FILE.py:FUNC}", "disturbance": "{none,1,2,model,FILE.py:FUNC}",
     "duration": "S", "dt": "S", "deviation": "{paper,none,random}", "seed": "N",
     "initial": "x,y,z", "model": "FILE.py", "vehicle": "FILE.json", "gains": "FILE.json",
     "sim_path": "{auto,compiled,vm}", "iterations": "N", "base": "{diarc,ismc}",
-    "ilc_gains": "Lx,Ly,Lz", "ilc_cutoff": "HZ", "ilc_window": "T0,T1", "ilc_init": "FILE.npz",
+    "ilc_gains": "Lx,Ly,Lz", "ilc_cutoff": "HZ", "ilc_window": "T0,T1", "ilc_init": "DIR|FILE",
+    "ilc_design": "FILE.json",
     # the registry's laws (those of installed packages included), then a user's file
     "ilc_method": "{" + ",".join(law_names()) + ",FILE.py:Class}",
     "startup_time": "S", "log_dt": "S",
@@ -53,8 +56,43 @@ class UsageError(Exception):
     """Raised by the argument parser instead of exiting."""
 
 
+# Sphinx/reStructuredText markup in a text that argparse shows (module docstrings as
+# descriptions, FIELD_DOC): :func:`x`, :class:`~a.b.C`, :doc:`title <target>`, ``x``, `x`.
+_ROLE = re.compile(r":(?:[a-z]+:)?[a-z]+:`(~?)([^`<]*?)\s*(?:<([^>`]+)>)?`")
+_LITERAL = re.compile(r"``(.+?)``|(?<![\w`])`([^`]+)`(?![\w`])")
+_STRONG = re.compile(r"\*\*(\S(?:.*?\S)?)\*\*")
+
+
+def plain(text: str) -> str:
+    """``text`` without Sphinx roles or reStructuredText inline markup, as the terminal shows
+    it: ``:func:`auvctl.frequency.certify``` → auvctl.frequency.certify, ````x```` → x."""
+    def role(m):
+        tilde, title, target = m.group(1), m.group(2).strip(), m.group(3)
+        if target:                                   # :doc:`title <target>`
+            return title or target
+        return title.rsplit(".", 1)[-1] if tilde else title
+    text = _ROLE.sub(role, text)
+    text = _LITERAL.sub(lambda m: m.group(1) or m.group(2), text)
+    return _STRONG.sub(r"\1", text)
+
+
+class PlainFormatter(argparse.HelpFormatter):
+    """Help as plain text: every description and help string through :func:`plain`."""
+
+    def _format_text(self, text):
+        return super()._format_text(plain(text))
+
+    def _expand_help(self, action):
+        return plain(super()._expand_help(action))
+
+
 class Parser(argparse.ArgumentParser):
-    """An ArgumentParser that raises instead of printing usage and exiting on errors."""
+    """An ArgumentParser that raises instead of printing usage and exiting on errors, and
+    shows its help as plain text (:class:`PlainFormatter`)."""
+
+    def __init__(self, *args, **kwargs) -> None:
+        kwargs.setdefault("formatter_class", PlainFormatter)
+        super().__init__(*args, **kwargs)
 
     def error(self, message):  # noqa: D401 - argparse API
         raise UsageError(f"{self.prog}: error: {message} (see '{self.prog} --help')")
@@ -75,8 +113,9 @@ def error_message(command: str, text: str) -> str:
     return f"auvctl {command}: error: {one_line(text)}"
 
 
-def add_run_arguments(p: argparse.ArgumentParser, fields=None) -> None:
-    """One flag per RunSpec field (all, or ``fields``), help from :data:`FIELD_DOC`.
+def add_run_arguments(p: argparse.ArgumentParser, fields=None, helps=None) -> None:
+    """One flag per RunSpec field (all, or ``fields``), help from :data:`FIELD_DOC` (or
+    ``helps[name]``, the whole text, where a command uses the field its own way).
 
     Values stay text until :func:`spec_from_args` hands them to :meth:`RunSpec.parse`, so the
     library validates every value once; defaults are RunSpec's, shown in the help.
@@ -89,6 +128,8 @@ def add_run_arguments(p: argparse.ArgumentParser, fields=None) -> None:
         shown = ",".join(f"{v:g}" if isinstance(v, float) else str(v) for v in default) \
             if isinstance(default, tuple) else default
         help_ = FIELD_DOC[name] + (f" (default {shown})" if default not in (None, False) else "")
+        if helps and name in helps:
+            help_ = helps[name]
         if isinstance(default, bool):            # --flag / --no-flag
             p.add_argument(flag, dest=name, default=S, action=argparse.BooleanOptionalAction,
                            help=FIELD_DOC[name] + f" (default {'on' if default else 'off'})")
@@ -114,8 +155,21 @@ def given_fields(args: argparse.Namespace) -> list:
 
 def spec_from_args(args: argparse.Namespace, base: RunSpec | None = None) -> RunSpec:
     """The RunSpec of the flags given, on top of ``base`` (default ``RunSpec()``)."""
-    values = {name: RunSpec.parse(name, getattr(args, name)) for name in given_fields(args)}
-    return (base or RunSpec()).replace(**values)
+    if hasattr(args, "ilc_design") and str(getattr(args, "ilc_method", "")).strip() == "serial":
+        raise FieldError("ilc_design", args.ilc_design, "is a design of the model law; it "
+                         "cannot configure --ilc-method serial (drop --ilc-method, or give "
+                         "--ilc-method model)")
+    with warnings.catch_warnings(record=True) as caught:     # a deprecated spelling in a
+        warnings.simplefilter("always", DeprecationWarning)  # file (gains "nu"): said on
+        values = {name: RunSpec.parse(name, getattr(args, name))            # stderr
+                  for name in given_fields(args)}
+        spec = (base or RunSpec()).replace(**values)
+    command = getattr(args, "command", None) or "?"
+    for w in caught:
+        if issubclass(w.category, DeprecationWarning) and "auvctl" in str(w.message):
+            print(f"auvctl {command}: warning: {one_line(w.message)}", file=sys.stderr)
+        warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+    return spec
 
 
 def warn_deprecated(command: str, old: str) -> None:
@@ -173,3 +227,55 @@ class Progress:
     def close(self) -> float:
         self.bar.close()
         return time.perf_counter() - self.t0
+
+
+# ------------------------------------------------------------------ warnings and --strict
+# --strict means one thing on every command: every warning becomes an error. The pre-run
+# checks (auvctl.prerun, raised by RunSpec.build under strict) exit 2 before anything runs;
+# the after-run verdicts below exit 1 once the results are reported and written.
+
+def warning_message(command: str, exc: FieldError) -> str:
+    """``auvctl <command>: warning: --flag: <value>: <why>``: a pre-run check's finding, the
+    error line of the same run under --strict."""
+    return field_message(command, exc).replace(f"auvctl {command}: error: ",
+                                               f"auvctl {command}: warning: ", 1)
+
+
+def print_warnings(command: str, run) -> None:
+    """A built run's pre-run warnings (``Run.warnings``), one line each on stderr."""
+    for w in run.warnings:
+        print(warning_message(command, w), file=sys.stderr)
+
+
+def verdicts(results) -> list:
+    """The after-run verdicts of finished runs, one text each: a pitch or velocity bound
+    violated at t ≥ 100 s (the metrics' window; counted on the stored samples, every sample
+    unless --log-dt), or a divergence (|η_1e| > 5 m there, Monte Carlo's rule)."""
+    from ..metrics import T_START
+    from ..montecarlo import DIVERGED_M, classify
+    from ..simulator import violations
+
+    out = []
+    for r in results:
+        who = r.controller + (f" trial {r.iteration}" if r.iteration else "")
+        tail = r.t >= T_START
+        if tail.any():
+            for name, v in violations(r.t[tail], r.state[tail], r.scenario.limits).items():
+                if v["count"]:
+                    out.append(f"{who}: bound on {name} violated after t = {T_START:g} s "
+                               f"({v['count']} samples from t = {v['first_t']:.2f} s)")
+        c = classify(r.t, r.errors)
+        if c["diverged"]:
+            out.append(f"{who}: diverged (|eta_1e| > {DIVERGED_M:g} m from t = "
+                       f"{c['diverged_t']:.2f} s)")
+    return out
+
+
+def report_verdicts(command: str, found: list, strict: bool) -> int:
+    """Print the verdicts as warnings, or under --strict as errors; the exit code (1 when
+    strict and any)."""
+    kind = "error" if strict else "warning"
+    for text in found:
+        print(f"auvctl {command}: {kind}: {text}" + (" (--strict)" if strict else ""),
+              file=sys.stderr)
+    return 1 if strict and found else 0

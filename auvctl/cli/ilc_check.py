@@ -1,10 +1,12 @@
-"""``auvctl ilc-check``: the frequency-domain convergence certificate of the serial ILC.
+"""auvctl ilc-check: the frequency-domain convergence certificate of the serial ILC.
 
 Prints, per base law, trim and path-frame axis, the supremum over frequency and over the
 parameter-uncertainty set of |Q(jω)|·|1 − L·C(jω)| (and σ̄ of the coupled 3×3 map), where it
-peaks and the worst belief (:func:`auvctl.frequency.certify`). Exit 0 when the certificate
-holds (every bound < 1), 1 when it does not, 2 on bad input. With no options: the paper's
-helical dive with Disturbance 1 and the default design.
+peaks and the worst belief (auvctl.frequency.certify). Exit 0 when the certificate holds
+(every bound < 1), 1 when it does not, 2 on bad input or, with --strict, on a pre-run
+warning (gains or disturbance that do not fit the vehicle; nothing is computed). With no
+options: the paper's helical dive with Disturbance 1, the serial law's default gains and
+cut-off, both base laws (DIARC, the paper's LARC, and ISMC); --base certifies one.
 """
 
 from __future__ import annotations
@@ -12,22 +14,31 @@ from __future__ import annotations
 import argparse
 import sys
 
-from .. import files, plots
+from .. import files
 from ..frequency import certify
 from ..spec import BASES, RunSpec
-from .common import add_output_arguments, add_run_arguments, check_out_dir, spec_from_args, use_agg
+from .common import (
+    add_output_arguments,
+    add_run_arguments,
+    check_out_dir,
+    print_warnings,
+    spec_from_args,
+    use_agg,
+)
 
 NAME = "ilc-check"
 FIELDS = ("trajectory", "disturbance", "dt", "deviation", "seed", "model", "vehicle", "gains",
-          "base", "ilc_gains", "ilc_cutoff")
+          "base", "ilc_gains", "ilc_cutoff", "strict")
 
 
 def register(sub) -> None:
     p = sub.add_parser(NAME, help="certify the serial ILC design in the frequency domain",
                        description=__doc__.split("\n\n")[1])
-    add_run_arguments(p, FIELDS)
-    add_output_arguments(p, "write convergence_bound.png, nyquist.png, certificate.txt and "
-                            "certificate.json here")
+    add_run_arguments(p, FIELDS, helps={
+        "base": "certify the learning on this base dynamics law only: diarc (the paper's "
+                "LARC) or ismc (default: both, each in its own rows)"})
+    add_output_arguments(p, "write ilc_certificate_bound.png, ilc_certificate_nyquist.png, "
+                            "certificate.txt and certificate.json here")
     p.set_defaults(func=run)
 
 
@@ -35,6 +46,7 @@ def run(args: argparse.Namespace) -> int:
     spec = spec_from_args(args, RunSpec(duration=1000.0))
     out_dir = check_out_dir(args.out) if args.out is not None else None
     built = spec.build()
+    print_warnings(NAME, built)
     # the base laws with the spec's gains (--gains), as the learning runs use them
     laws = tuple(spec.base_law(b) for b in ((spec.base,) if hasattr(args, "base") else BASES))
     cfg = spec.learning_law()
@@ -42,9 +54,7 @@ def run(args: argparse.Namespace) -> int:
                    controllers=laws)
     if out_dir is not None:
         use_agg()
-        figs = {"convergence_bound": plots.convergence_bound(cert),
-                "nyquist": plots.nyquist_disc(cert)}
-        payloads = files.figure_payloads(figs)
+        payloads = files.figure_payloads(files.certificate_figures(cert))
         payloads += [("certificate.txt", cert.format() + "\n"),
                      ("certificate.json", files.to_json(cert.to_dict(), indent=1) + "\n")]
         files.write_payloads(out_dir, payloads)

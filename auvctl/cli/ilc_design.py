@@ -1,12 +1,14 @@
-"""``auvctl ilc-design``: design the learning filter L and the Q filter for a case.
+"""auvctl ilc-design: design the learning filter L and the Q filter for a case.
 
 Chooses L = γ·Ĉ⁻¹ (an approximate inverse of the belief closed loop's map C within the
 learning bandwidth, per path-frame axis and coupled) and Q (cutoff, order) that make the
 predicted per-trial contraction at the disturbance line as small as possible, subject to the
 frequency-domain certificate (sup of |Q|·|1 − L·C| and σ̄ of the coupled map ≤ 1 − margin)
-over the parameter-uncertainty set (:func:`auvctl.learning.design`). Prints the design, its
-certificate and the predicted contraction; exit 0 when a certified design exists, 1 when not.
-With no options: the paper's helical dive with Disturbance 1, base DIARC.
+over the parameter-uncertainty set (auvctl.learning.design). Prints the design, its
+certificate and the predicted contraction; exit 0 when a certified design exists, 1 when not,
+2 on bad input or, with --strict, on a pre-run warning (gains or disturbance that do not fit
+the vehicle; nothing is computed). With no options: the paper's helical dive with
+Disturbance 1, base DIARC.
 """
 
 from __future__ import annotations
@@ -18,11 +20,17 @@ from .. import files
 from ..errors import FieldError
 from ..learning import design
 from ..spec import RunSpec
-from .common import add_output_arguments, add_run_arguments, check_out_dir, spec_from_args
+from .common import (
+    add_output_arguments,
+    add_run_arguments,
+    check_out_dir,
+    print_warnings,
+    spec_from_args,
+)
 
 NAME = "ilc-design"
 FIELDS = ("trajectory", "disturbance", "dt", "deviation", "seed", "model", "vehicle", "gains",
-          "base")
+          "base", "strict")
 
 
 def register(sub) -> None:
@@ -50,6 +58,7 @@ def run(args: argparse.Namespace) -> int:
     margin = _margin(args.margin)
     out_dir = check_out_dir(args.out) if args.out is not None else None
     built = spec.build()
+    print_warnings(NAME, built)
     d = design(built.scenario, base=spec.base_law(), margin=margin)
     if out_dir is not None:
         files.write_payloads(out_dir, [("design.txt", d.format() + "\n"),

@@ -11,30 +11,32 @@ import argparse
 import os
 import sys
 
-from .. import files
+from .. import _deprecations, files
 from ..errors import FieldError
 from ..montecarlo import (
     DIVERGED_AFTER,
     DIVERGED_M,
     run_montecarlo,
 )
-from ..report import table
+from ..report import montecarlo_lines, table
 from ..spec import FIELD_DOC, LEARNING, RunSpec
 from .common import (
     Progress,
     add_output_arguments,
     add_run_arguments,
     check_out_dir,
+    print_warnings,
+    report_verdicts,
     spec_from_args,
     use_agg,
-    warn_deprecated,
 )
 
 NAME = "montecarlo"
 # Every run-spec field reaches a study's base case except those a study draws or fixes per
-# sample (belief seed, start, strictness, a resumed feedforward, the stored-series rate): a
-# field added to RunSpec reaches Monte Carlo with no edit here.
-PER_SAMPLE = ("deviation", "seed", "initial", "strict", "ilc_init", "log_dt")
+# sample (belief seed, start, a resumed feedforward, the stored-series rate): a field added
+# to RunSpec reaches Monte Carlo with no edit here. --strict is the study's: the pre-run
+# checks exit 2, and a diverged or failed sample exits 1 after the summary.
+PER_SAMPLE = ("deviation", "seed", "initial", "ilc_init", "log_dt")
 BASE_FIELDS = tuple(f for f in RunSpec.fields() if f not in PER_SAMPLE)
 # The study's own defaults on top of RunSpec's (shown in --help).
 DEFAULTS = RunSpec(controller=("ismc", "diarc", *LEARNING), iterations=2, startup_blend=True)
@@ -49,7 +51,10 @@ def register(sub) -> None:
                     "disturbance phases and a ±1 m initial offset; every controller runs on "
                     "the same samples (LARC learns over trials of the same sample). Runs "
                     "with |eta_1e| > 5 m after 100 s are counted as diverged, apart from "
-                    "errors.")
+                    "errors. Exit 0 ok; 1 an output could not be written, or with --strict a "
+                    "sample diverged or stopped (after the summary); 2 bad input, or with "
+                    "--strict a pre-run warning (gains or disturbance that do not fit the "
+                    "vehicle; nothing is simulated).")
     add_run_arguments(p, BASE_FIELDS)
     _show_study_defaults(p)
     p.add_argument("--path", dest="old_path", default=None, help=argparse.SUPPRESS)
@@ -57,9 +62,15 @@ def register(sub) -> None:
     p.add_argument("--seed", default="0", help="study seed (default 0)")
     p.add_argument("--workers", default=None,
                    help="local worker processes (default: all available cores)")
-    p.add_argument("--scheduler", default=None, help="Dask scheduler tcp://HOST:PORT")
+    p.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT",
+                   help="run the samples on a Dask cluster instead of local processes (needs "
+                        "pip install 'auvctl[dask]' here and on every worker machine). Start "
+                        "the scheduler with 'dask scheduler' (it listens on port 8786) and one "
+                        "or more workers with 'dask worker tcp://HOST:8786', then pass "
+                        "--scheduler tcp://HOST:8786 (--workers is then ignored)")
     add_output_arguments(p, "folder for montecarlo.json, montecarlo_samples.csv and "
-                            "montecarlo_box.png")
+                            "montecarlo_box.png (auvctl plot DIR redraws the box plot from "
+                            "the samples)")
     p.set_defaults(func=run)
 
 
@@ -92,9 +103,8 @@ def _default_workers() -> int:
 
 def run(args: argparse.Namespace) -> int:
     if args.old_path is not None:
-        warn_deprecated(NAME, "--path")
-        if not hasattr(args, "sim_path"):
-            args.sim_path = args.old_path
+        raise FieldError("--path", args.old_path,
+                         _deprecations.removed_message("auvctl montecarlo --path"))
     spec = spec_from_args(args, DEFAULTS)
     runs, seed = _int("runs", args.runs, 1), _int("seed", args.seed, 0)
     workers = _int("workers", args.workers, 1) if args.workers is not None else _default_workers()
@@ -102,6 +112,7 @@ def run(args: argparse.Namespace) -> int:
         raise FieldError("scheduler", args.scheduler, "must look like tcp://HOST:PORT")
     out_dir = check_out_dir(args.out) if args.out is not None else None
     built = spec.build()
+    print_warnings(NAME, built)
     controllers = [built.spec.controller[k] if built.learns(k) else law
                    for k, law in enumerate(built.laws)]
     larc_base = next((law for k, law in enumerate(built.laws) if built.learns(k)), spec.base)
@@ -118,7 +129,8 @@ def run(args: argparse.Namespace) -> int:
         wall = bar.close()
     if not args.quiet:
         print(f"auvctl {NAME}: {runs} samples in {wall:.1f} s", file=sys.stderr)
-    extra = {"spec": spec.to_dict(), "files": built.files}
+    # the spec as resolved: the gains, disturbance and model file the study used
+    extra = {"spec": built.spec.to_dict(), "files": built.files}
     written = None
     if out_dir is not None:
         use_agg()
@@ -136,7 +148,12 @@ def run(args: argparse.Namespace) -> int:
         print(format_table(res))
         if written:
             print("wrote " + ", ".join(written.values()))
-    return 0
+    sys.stdout.flush()
+    bad = [f"{label}: {len(per[c])} sample(s) {kind}"
+           for kind, per in (("diverged", res.diverged), ("stopped (errors)", res.failures))
+           for c, label in zip(res.controllers, (col.label for col in res.columns), strict=True)
+           if per.get(c)]
+    return report_verdicts(NAME, bad, True) if spec.strict else 0
 
 
 # --------------------------------------------------------------------------- the printed table
@@ -170,8 +187,8 @@ def format_table(res) -> str:
     blend = res.info.get("startup_blend")
     head = [f"Monte Carlo: {res.scenario.label}, {res.runs} samples, seed {res.seed}, "
             f"{res.info.get('wall_s', 0):.1f} s",
-            "start-up blend: " + (f"on (initial path error removed over {blend:g} s, every "
-                                  "controller)" if blend else "off")]
+            "start-up blend: " + (f"on (initial cross-track and vertical error removed over "
+                                  f"{blend:g} s, every controller)" if blend else "off")]
     label = {c: col.label for c, col in zip(res.controllers, res.columns, strict=True)}
     rows = []
     for c in res.controllers:
@@ -185,6 +202,7 @@ def format_table(res) -> str:
     lines = head + [body,
                     f"diverged: |eta_1e| > {DIVERGED_M:g} m after {DIVERGED_AFTER:g} s; "
                     "errors: the run stopped (non-finite), scored as +inf"]
+    lines += montecarlo_lines(res)     # the learning columns named; position/angle MAE
     for name, frac in res.ordering.items():
         lines.append(f"{name} (total MAE) in {100 * frac:.1f} % of samples")
     labels = [label[c] for c in res.controllers]

@@ -23,8 +23,16 @@ from ..errors import FieldError
 from ..paper import CASES, case_label
 from ..report import format_report, summary_table, table_doc, tables_markdown
 from ..reproduce import LEARNING, LOG_EVERY, PAPER_ITERATIONS, iter_cases, release_memory
-from ..spec import RunSpec
-from .common import Progress, add_output_arguments, check_out_dir, use_agg
+from ..spec import FIELD_DOC, RunSpec
+from .common import (
+    Progress,
+    add_output_arguments,
+    check_out_dir,
+    print_warnings,
+    report_verdicts,
+    use_agg,
+    verdicts,
+)
 
 NAME = "reproduce"
 
@@ -35,7 +43,10 @@ def register(sub) -> None:
         description="Run the paper's four cases (" + ", ".join(case_label(c) for c in CASES)
                     + ") under the frozen protocol and print each beside the paper's table; "
                     "with --out, write the tables, the paper's figures, the learning curves, "
-                    "the ILC certificate and the time series (netCDF).")
+                    "the ILC certificate and the time series (netCDF). Exit 0 ok; 1 a "
+                    "simulation failed or an output could not be written, or with --strict "
+                    "a bound violated after t = 100 s or a divergence (after every case is "
+                    "reported and written); 2 bad input.")
     p.add_argument("--controller", "--controllers", dest="controller",
                    default="ismc,diarc,larc", metavar="NAME[,NAME]",
                    help="comma-separated controllers (default ismc,diarc,larc: every column "
@@ -49,6 +60,8 @@ def register(sub) -> None:
     p.add_argument("--no-certificate", dest="certificate", action="store_false",
                    help="skip the ILC certificate (its first computation takes ~20 s; it is "
                         "cached on disk after that)")
+    p.add_argument("--strict", action="store_true",
+                   help=FIELD_DOC["strict"] + " (the paper's cases have no pre-run warning)")
     add_output_arguments(p, "write the tables, figures and one folder per case here")
     p.set_defaults(func=run)
 
@@ -66,10 +79,12 @@ def _cases(text: str) -> tuple:
 
 def run(args: argparse.Namespace) -> int:
     spec = RunSpec(controller=RunSpec.parse("controller", args.controller),
-                   iterations=PAPER_ITERATIONS)
+                   iterations=PAPER_ITERATIONS, strict=args.strict)
     cases = _cases(args.cases)
     out_dir = check_out_dir(args.out) if args.out is not None else None
     built = spec.build()
+    print_warnings(NAME, built)
+    found = []                       # the after-run verdicts (warnings; --strict: exit 1)
     laws = [LEARNING if built.learns(k) else law for k, law in enumerate(built.laws)]
     every = 1 if args.full else LOG_EVERY
     n_runs = len(cases) * sum(PAPER_ITERATIONS + 1 if law == LEARNING else 1 for law in laws)
@@ -101,6 +116,7 @@ def run(args: argparse.Namespace) -> int:
             case_spec = spec.replace(trajectory=sc.trajectory.name,
                                      disturbance=sc.disturbance.name)
             summ = files.summary(results, case_spec)
+            found += [f"{sc.name}: {v}" for v in verdicts(results)]
             runs += summ["runs"]
             case_docs.append(summ["case"])
             key, doc = table_doc(sc.name, results)
@@ -160,7 +176,8 @@ def run(args: argparse.Namespace) -> int:
             print(cert_note)
     if not args.quiet:
         print(f"auvctl {NAME}: {n_runs} runs in {wall:.1f} s", file=sys.stderr)
-    return 0
+    sys.stdout.flush()
+    return report_verdicts(NAME, found, args.strict)
 
 
 def _drain(todo):

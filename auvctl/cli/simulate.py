@@ -5,8 +5,10 @@ at dt = 0.01 s, the paper's parameter deviation. ``--config DIR/config.json`` re
 run exactly; it can be combined only with ``--out``, ``--json`` and ``--sim-path`` (which
 change where results go and how fast they come, not what they are).
 
-Exit codes: 0 success; 1 the simulation failed (non-finite state, or a bound violated under
-``--strict``) or an output could not be written; 2 bad input. Everything is validated before
+Exit codes: 0 success; 1 the simulation failed (non-finite state), an output could not be
+written, or under ``--strict`` an after-run verdict (a bound violated after t = 100 s, a
+divergence); 2 bad input, and under ``--strict`` a pre-run warning (the gains or the
+disturbance do not fit the vehicle, :mod:`auvctl.prerun`). Everything is validated before
 the first step is simulated, and outputs are written only after every run succeeded.
 """
 
@@ -31,8 +33,11 @@ from .common import (
     check_out_dir,
     given_fields,
     one_line,
+    print_warnings,
+    report_verdicts,
     spec_from_args,
     use_agg,
+    verdicts,
 )
 
 NAME = "simulate"
@@ -43,10 +48,17 @@ def register(sub) -> None:
         NAME, help="run controllers on one case and report the paper's metrics",
         description="Run one or more controllers on one case; print MAE/MSE laid out like the "
                     "paper's Tables 1-4 (t >= 100 s; positions in m, angles in deg), bound "
-                    "violations and input saturation. Exit 0 ok, 1 simulation failed, 2 bad "
-                    "input.")
+                    "violations and input saturation. Exit 0 ok; 1 simulation failed, or with "
+                    "--strict a bound violated after t = 100 s or a divergence (after the "
+                    "run); 2 bad input, or with --strict a pre-run warning (gains or "
+                    "disturbance that do not fit the vehicle; nothing is simulated).")
     add_run_arguments(p)
-    add_output_arguments(p, "write figures (PNG), time series (NPZ), metrics.json and config.json")
+    add_output_arguments(p, "write timeseries.nc (netCDF: every run's time series, the learned "
+                            "shifts; every 0.25 s unless --full or --log-dt), the figures "
+                            "(PNG; auvctl plot DIR redraws them), metrics.json and config.json")
+    p.add_argument("--full", action="store_true",
+                   help="with --out, store every sample of the time series (default every "
+                        f"{files.STORED_DT:g} s, 4 Hz; the metrics always use every sample)")
     p.add_argument("--config", metavar="FILE",
                    help="re-run a saved config.json exactly (only --out, --json and --sim-path "
                         "may be added)")
@@ -100,6 +112,35 @@ def _compare_record(cfg: dict, run) -> list:
     return warnings
 
 
+def _reused(built) -> dict:
+    """{k: j}: the plain controller k that is learning controller j's base law, with the
+    same gains and start-up blend and no resumed feedforward: its run is j's trial 0 bit for
+    bit (tests/test_cli.py checks it), so it is taken from there, not simulated twice."""
+    spec = built.spec
+    learners = [j for j in range(len(spec.controller)) if built.learns(j)]
+    if built.ilc_init is not None or not learners:
+        return {}
+    return {k: learners[0] for k, name in enumerate(spec.controller)
+            if not built.learns(k) and name == spec.base}
+
+
+def _fill_reused(results: list, slots: dict, reused: dict, learning: list, spec,
+                 startup) -> list:
+    """``results`` with each reused slot filled by the learning run's trial 0 under the
+    plain controller's name (dropped when that trial did not run)."""
+    for k, at in slots.items():
+        name = spec.controller[reused[k]]
+        trial0 = next((lrn.trials[0] for lrn in learning
+                       if lrn.trials and lrn.trials[0].controller == name
+                       and lrn.trials[0].iteration == 0), None)
+        if trial0 is not None:
+            info = {key: v for key, v in trial0.info.items() if key != "learning"}
+            results[at] = dataclasses.replace(trial0, controller=spec.controller[k],
+                                              iteration=0,
+                                              info={**info, "startup_blend": startup})
+    return [r for r in results if r is not None]
+
+
 def run(args: argparse.Namespace) -> int:
     err = sys.stderr
     spec, cfg = _spec(args)
@@ -113,29 +154,45 @@ def run(args: argparse.Namespace) -> int:
         notes.append("start-up blend not applied: trajectory and initial state are a paper "
                      "case's (the paper's numbers are kept)")
     blend = blend_input(built.scenario, startup) if startup is not None else None
+    print_warnings(NAME, built)
     for w in notes:
         print(f"auvctl {NAME}: note: {w}", file=err)
 
     sc, results, learning, failure = built.scenario, [], [], None
-    trials = [spec.iterations + 1 if built.learns(k) else 1 for k in range(len(built.laws))]
+    if args.full and spec.log_dt is not None:
+        raise FieldError("log_dt", spec.log_dt, "cannot be combined with --full (--full "
+                         "stores every sample)")
+    # The stored rate: with --out every STORED_DT s unless --full or --log-dt (the metrics,
+    # bounds and saturation always use every sample).
+    every = (files.stored_every(sc.dt) if out_dir is not None and not args.full
+             and spec.log_dt is None else spec.log_every)
+    reused, slots = _reused(built), {}
+    trials = [spec.iterations + 1 if built.learns(k) else 0 if k in reused else 1
+              for k in range(len(built.laws))]
     bar = Progress(NAME, sum(trials), unit="run", quiet=args.quiet)
     try:
         for k, law in enumerate(built.laws):
             done = sum(trials[:k])
             name = spec.controller[k]
             bar.set_label(f"{name} on {sc.name}")
+            if k in reused:                   # the learning controller's trial 0 (below)
+                slots[k] = len(results)
+                results.append(None)
+                continue
             if not built.learns(k):
-                res = simulate(sc, law, ilc=blend, strict=spec.strict, path=spec.sim_path,
+                # --strict's after-run verdicts come once every run is reported (verdicts)
+                res = simulate(sc, law, ilc=blend, strict=False, path=spec.sim_path,
                                progress=lambda d, n, b=done: bar(b + d / n),
-                               log_every=spec.log_every)
+                               log_every=every)
                 for note in res.info.get("notes", []):
                     print(f"auvctl {NAME}: note: {note}", file=err)
                 results.append(dataclasses.replace(
                     res, info={**res.info, "startup_blend": startup}))
                 continue
             try:                              # every law through the one driver
-                res = learn(sc, **built.learning_arguments(k), name=name,
-                            progress=lambda d, n, b=done: bar(b + d))
+                res = learn(sc, **{**built.learning_arguments(k), "strict": False,
+                                   "log_every": every},
+                            name=name, progress=lambda d, n, b=done: bar(b + d))
             except LearningError as exc:     # keep and write the trials already done
                 res, failure = exc.result, exc
             learning.append(res)
@@ -144,6 +201,7 @@ def run(args: argparse.Namespace) -> int:
                 break
     finally:
         wall = bar.close()
+    results = _fill_reused(results, slots, reused, learning, spec, startup)
     if not args.quiet:
         print(f"auvctl {NAME}: {len(results)} run(s) in {wall:.1f} s", file=err)
     if not results:
@@ -156,7 +214,7 @@ def run(args: argparse.Namespace) -> int:
         config = files.make_config(built.spec, results, built.files, command=NAME,
                                    extra={"startup_blend": startup})
         try:
-            written = files.save_run(out_dir, results, config, learning=learning)
+            written = files.save_run(out_dir, results, config, learning=learning, every=1)
         except OSError as exc:
             print(f"auvctl {NAME}: error: --out: {out_dir}: cannot write: {exc}", file=err)
             return 1
@@ -170,12 +228,12 @@ def run(args: argparse.Namespace) -> int:
     else:
         print(format_report(summary, sc))
         if startup is not None:
-            print(f"start-up blend: the initial path error is removed smoothly over "
-                  f"{startup:g} s (same for every controller; auvctl.startup)")
+            print(f"start-up blend: the initial cross-track and vertical error is removed "
+                  f"smoothly over {startup:g} s (same for every controller; auvctl.startup)")
     sys.stdout.flush()
     if failure is not None:
         print(f"auvctl {NAME}: simulation failed: {one_line(failure)} (the {len(results)} "
               "trial(s) done are reported" + (" and written" if out_dir else "") + ")",
               file=err)
         return 1
-    return 0
+    return report_verdicts(NAME, verdicts(results), spec.strict)

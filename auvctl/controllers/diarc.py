@@ -15,12 +15,12 @@ so no measured signal is differentiated.
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 
 import casadi as ca
 import numpy as np
 
-from .. import _deprecations, adaptation
+from .. import adaptation
 from ..errors import check_bool, check_number, check_sequence
 from ..params import LUMPED_SIZES as SIZES  # (5, 5, 4): θ1, θ2, θ3 of Eq. 21
 from ..params import lumped
@@ -43,8 +43,7 @@ class DIARCGains:
     indefinite. ``tau_f`` is the time constant of the regression filter H_f; the filtered
     applied input it produces is the state block ``tau_filt``.
 
-    ``nu=`` is the deprecated spelling of ``nu_norm=`` (warns; removed in 0.4.0, the date
-    moved from 0.3 when 0.3.0 shipped with it still in use by saved configs).
+    ``nu=`` (the spelling of 0.2) was removed in 0.4.0: write ``nu_norm=``.
 
     With the paper's α, ν and Γ(0), Γ_i grows to trace ρ_M within seconds and Eq. 30 then
     freezes it, so the estimator acts as a fixed-gain normalised gradient that tracks the
@@ -64,13 +63,8 @@ class DIARCGains:
     rho_M: tuple = (1000.0, 1000.0, 1000.0)      # ρ_Mi (chosen)
     tau_f: float = 0.2                           # H_f time constant, s (chosen)
     adapt: bool = True
-    nu: tuple | None = field(default=None, repr=False, compare=False)   # deprecated alias
 
     def __post_init__(self) -> None:
-        if self.nu is not None:
-            _deprecations.warn_name("DIARCGains(nu=...)", stacklevel=3)
-            object.__setattr__(self, "nu_norm", self.nu)
-            object.__setattr__(self, "nu", None)
         for name in ("k", "eps", "dc_max", "nu_norm", "alpha", "gamma0", "rate_max", "gamma_dc",
                      "rate_max_dc", "D_max", "rho_M"):
             zero_ok = name in ("dc_max", "alpha", "D_max")
@@ -205,6 +199,4 @@ class DIARC(DynamicsLaw):
         return out
 
     def to_dict(self) -> dict:
-        gains = asdict(self.gains)
-        gains.pop("nu")
-        return {"name": self.name, "gains": gains}
+        return {"name": self.name, "gains": asdict(self.gains)}

@@ -17,7 +17,9 @@ from .filters import QFilter, inverse_filter
 from .model import ModelILC
 from .surrogate import belief_linearization, nominal_response
 
-__all__ = ["Design", "design"]
+__all__ = ["Design", "design", "KIND"]
+
+KIND = "auvctl.design"      # design.json's "kind" (RunSpec.ilc_design reads such files)
 
 
 @dataclass(frozen=True)
@@ -62,16 +64,27 @@ class Design:
         _deprecations.warn_name("Design.certified")
         return self.holds
 
+    def __repr__(self) -> str:
+        p = max(self.predicted.values()) if self.predicted else float("nan")
+        return (f"Design(L = {self.gain:g}·Ĉ⁻¹, Q order {self.order} {self.cutoff_hz:g} Hz, "
+                f"base {self.base}, {self.scenario}: certificate "
+                f"{'holds' if self.holds else 'DOES NOT HOLD'} (sup {self.sup:.4f}, required "
+                f"< {1 - self.margin:g}), predicted contraction {p:.4f}, "
+                f"{len(self.candidates)} candidates; .format(), .to_dict(), .config())")
+
     def config(self, virtual: int = 2) -> ModelILC:
         return ModelILC(gain=self.gain, cutoff_hz=self.cutoff_hz, order=self.order,
                         virtual=virtual)
 
-    def plot(self, kind: str = "bound", **kw):
+    def plot(self, kind: str = "ilc_certificate_bound", **kw):
         """Draw the design's certificate (:meth:`auvctl.frequency.Certificate.plot`)."""
         return self.certificate.plot(kind, **kw)
 
     def to_dict(self) -> dict:
-        return {"scenario": self.scenario, "base": self.base, "L": f"{self.gain:g}·Ĉ⁻¹(jω)",
+        """JSON-ready; ``auvctl ilc-design --out`` writes it as design.json, which
+        ``auvctl simulate --ilc-design`` reads (``kind`` and ``law`` say what it is)."""
+        return {"kind": KIND, "law": ModelILC.name,
+                "scenario": self.scenario, "base": self.base, "L": f"{self.gain:g}·Ĉ⁻¹(jω)",
                 "gain": self.gain, "cutoff_hz": self.cutoff_hz, "order": self.order,
                 "margin": self.margin, "sup": self.sup, "holds": self.holds,
                 "entries": self.entries, "predicted": self.predicted,

@@ -104,8 +104,9 @@ class ILCResult:
         (``info["startup_blend"]`` = T) the held input is this plus
         :func:`auvctl.startup.blend_input` (scenario, T).
     feedforward : (n, 3)
-        The learned shift U for the next trial (pass as ``init`` to resume); never contains
-        the start-up blend. With ``feedforward=False`` the shift of the last trial.
+        The learned shift U (along, cross, vertical; m) for the next trial (pass as ``init``
+        to resume) at every sample, at the times :attr:`feedforward_t`; never contains the
+        start-up blend. With ``feedforward=False`` the shift of the last trial.
     config : LearningLaw
         The law's configuration.
     base : str
@@ -125,6 +126,24 @@ class ILCResult:
     base: str
     scenario: Scenario
     info: dict = field(default_factory=dict)
+
+    @property
+    def feedforward_t(self) -> np.ndarray:
+        """The times of :attr:`feedforward`'s rows, s: k·dt for every sample k (full rate,
+        whatever the trials' stored rate)."""
+        return np.arange(np.shape(self.feedforward)[0]) * self.scenario.dt
+
+    def __repr__(self) -> str:
+        """Short: law, base, trials and their totals (the series: :meth:`to_xarray`)."""
+        its = [int(r.iteration) for r in self.trials]
+        tot = " -> ".join(f"{v:.4g}" for v in self.totals[:4]) + (
+            f" ... {self.totals[-1]:.4g}" if len(self.trials) > 4 else "")
+        ff = np.shape(self.feedforward)
+        return (f"ILCResult({self.info.get('method', type(self.config).__name__)} on "
+                f"{self.base}, {self.scenario.label}: {len(self.trials)} trial(s)"
+                + (f" (iterations {its[0]}-{its[-1]})" if its else "")
+                + f", total MAE {tot or 'none'}; feedforward {'x'.join(map(str, ff))} with "
+                "feedforward_t; .to_xarray() for the series)")
 
     @property
     def totals(self) -> list:
@@ -178,14 +197,13 @@ class ILCResult:
         return ds
 
     def plot(self, kind: str = "learning_curve", **kw):
-        """Draw ``"learning_curve"`` or ``"signals"`` (:mod:`auvctl.plots`)."""
+        """Draw the run (:mod:`auvctl.plots`), ``kind`` named as the files:
+        ``"learning_curve"``, ``"learned_signals"`` ("signals" is deprecated), or a figure
+        of every trial together: ``"trajectory_3d"``, ``"position_errors"``,
+        ``"angle_errors"``, ``"control_inputs"``."""
         # declared exception to the layers (pyproject.toml): draw only when asked
         from .. import plots
-        if kind == "learning_curve":
-            return plots.learning_curve(self, **kw)
-        if kind == "signals":
-            return plots.learned_signals(self, **kw)
-        raise FieldError("kind", kind, "allowed: learning_curve, signals", "ILCResult.plot")
+        return plots.draw("ILCResult", self, kind, **kw)
 
 
 def run_learning(scenario: Scenario, law: LearningLaw, base, iterations: int, *,
@@ -278,7 +296,7 @@ def learn(spec_or_scenario, iterations: int | None = None, base=None, method=Non
           noise: SensorNoise | None = None, seed: int | None = None,
           name: str | None = None, startup_time: float | None = None,
           log_every: int | None = None, feedforward: bool = True, ilc=None,
-          **options) -> ILCResult:
+          **law_options) -> ILCResult:
     """Learning over repeated trials: ``auvctl.learn``, for every learning law.
 
     Parameters
@@ -296,7 +314,7 @@ def learn(spec_or_scenario, iterations: int | None = None, base=None, method=Non
         A registered law's name (:func:`auvctl.learning.law_names`: ``"serial"``, the
         paper's, by default), ``"FILE.py:Class"``, a law class, or a configured law. With a
         RunSpec, the spec's law (with its ``ilc_*`` options) unless another law is named;
-        ``**options`` then go on top of the spec's.
+        ``**law_options`` then go on top of the spec's.
     init : (n, 3) array or ILCResult, optional
         Shift for trial 0 (resume). An ILCResult resumes from its ``feedforward`` and
         continues its iteration numbers.
@@ -325,9 +343,21 @@ def learn(spec_or_scenario, iterations: int | None = None, base=None, method=Non
         scores the trials passes False and saves one update).
     ilc : LearningLaw, optional
         Deprecated spelling of a configured ``method`` (0.2).
-    **options
-        Fields of the law's configuration (e.g. ``cutoff_hz=0.1``, ``virtual=0``); an
-        option the law does not have is refused.
+    **law_options
+        Fields of the learning law's configuration, which differ from law to law (so they
+        are not keywords of ``learn`` itself); an option the law does not have is refused
+        with the list of those it has (:meth:`LearningLaw.options`). The built-in laws':
+
+        * ``serial`` (:class:`~auvctl.learning.SerialILC`, the paper's): ``gains``
+          (L along, cross, vertical), ``cutoff_hz``, ``order``, ``window``;
+        * ``model`` (:class:`~auvctl.learning.ModelILC`): ``gain``, ``cutoff_hz``,
+          ``order``, ``window``, ``virtual``, ``diagonal``;
+        * ``robust`` (:class:`~auvctl.learning.RobustILC`): ``kappa``, ``smooth_bins``,
+          ``cutoff_hz``, ``order``, ``window``;
+        * ``gradient`` (:class:`~auvctl.learning.GradientILC`): ``beta``, ``knot_s``,
+          ``window``, ``along``, ``chunk``, ``precondition``;
+
+        a law of your own (``FILE.py:Class``, an installed package's) takes its fields.
 
     Returns
     -------
@@ -358,8 +388,8 @@ def learn(spec_or_scenario, iterations: int | None = None, base=None, method=Non
         same = method is None or (not isinstance(method, LearningLaw)
                                   and law_class(method) is type(spec_law))
         if same:                 # the spec's law, with its options and these on top
-            method = type(spec_law).from_options(**{**_fields(spec_law), **options})
-            options = {}
+            method = type(spec_law).from_options(**{**_fields(spec_law), **law_options})
+            law_options = {}
     else:
         raise FieldError("spec_or_scenario", type(spec_or_scenario).__name__,
                          "must be a RunSpec or a Scenario", "learn")
@@ -368,7 +398,7 @@ def learn(spec_or_scenario, iterations: int | None = None, base=None, method=Non
              "log_every": log_every}
     kw = {k: v for k, v in {**kw, **{k: v for k, v in given.items() if v is not None}}.items()
           if v is not None}
-    law = make_law(kw.get("method", "serial"), **options)
+    law = make_law(kw.get("method", "serial"), **law_options)
     if seed is not None and noise is None:
         raise FieldError("seed", seed, "seeds the sensor noise; give noise= too", "learn")
     iterations = check_int(kw.get("iterations", 1), "iterations", "learn", minimum=0)

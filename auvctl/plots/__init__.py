@@ -5,7 +5,8 @@
 - :mod:`auvctl.plots.paper`: the paper's figures of one case, numbered as in the paper;
 - :mod:`auvctl.plots.learning`: serial learning over trials;
 - :mod:`auvctl.plots.certificate`: the ILC design and its convergence certificate;
-- :mod:`auvctl.plots.montecarlo`: a Monte Carlo study.
+- :mod:`auvctl.plots.montecarlo`: a Monte Carlo study;
+- :mod:`auvctl.plots.kinds`: the kinds of the results' ``.plot(kind)``, named as the files.
 
 Every figure is reached from here too (``auvctl.plots.position_errors``).
 
@@ -30,7 +31,16 @@ from __future__ import annotations
 
 from ..conventions import OMEGA_DIST, PATH_AXES
 from ..metrics import AXES, T_START
-from .certificate import AXIS_STYLE, contraction, convergence_bound, model_vs_data, nyquist_disc
+from .certificate import (
+    AXIS_STYLE,
+    contraction,
+    convergence_bound,
+    model_vs_data,
+    nyquist_disc,
+    q_weight,
+    weighted_nyquist,
+)
+from .kinds import OLD_KINDS, PLOT_KINDS, TRIAL_KINDS, draw, figure_kind
 from .learning import AXIS_LABELS, SIGNAL_LABELS, learned_signals, learning_curve
 from .montecarlo import montecarlo_box
 from .paper import PAPER_FIGURE_KINDS, paper_figure_numbers, paper_figures, paper_runs
@@ -44,12 +54,15 @@ from .style import (
     theta_labels,
 )
 from .tracking import (
+    INPUT_LABELS,
     RESULT_KINDS,
     STARTUP_SPAN,
+    STARTUP_ZOOM,
     TUBE_WINDOW,
     angle_errors,
     control_inputs,
     control_inputs_compare,
+    input_differences,
     parameter_estimates,
     plot_result,
     position_errors,
@@ -62,8 +75,9 @@ __all__ = [
     "MAX_POINTS", "COLOURS", "LEARNING_COLOURS", "REFERENCE_STYLE", "theta_labels",
     "case_title", "result_tags",
     # tracking
-    "TUBE_WINDOW", "STARTUP_SPAN", "RESULT_KINDS", "trajectory_3d", "position_errors",
-    "angle_errors", "control_inputs", "control_inputs_compare", "parameter_estimates",
+    "TUBE_WINDOW", "STARTUP_SPAN", "STARTUP_ZOOM", "INPUT_LABELS", "RESULT_KINDS",
+    "trajectory_3d", "position_errors", "angle_errors", "control_inputs",
+    "control_inputs_compare", "input_differences", "parameter_estimates",
     "standard_figures", "plot_result",
     # the paper's figures
     "PAPER_FIGURE_KINDS", "paper_figure_numbers", "paper_runs", "paper_figures",
@@ -71,6 +85,9 @@ __all__ = [
     "AXIS_LABELS", "SIGNAL_LABELS", "learning_curve", "learned_signals",
     # certificate
     "AXIS_STYLE", "convergence_bound", "nyquist_disc", "model_vs_data", "contraction",
+    "q_weight", "weighted_nyquist",
+    # the results' .plot(kind)
+    "PLOT_KINDS", "OLD_KINDS", "TRIAL_KINDS", "draw", "figure_kind",
     # Monte Carlo
     "montecarlo_box",
     # conventions the figures label with (defined in auvctl.conventions and auvctl.metrics)

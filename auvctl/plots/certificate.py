@@ -9,6 +9,7 @@ import numpy as np
 from ..conventions import OMEGA_DIST, PATH_AXES
 
 AXIS_STYLE = {"along": "C0", "cross": "C1", "vertical": "C2", "coupled": "k"}
+BOUND_LABEL = "|Q|·|1 − L·C| [-]"
 
 
 def _grid_figure(fig, nrows, ncols, figsize):
@@ -18,48 +19,111 @@ def _grid_figure(fig, nrows, ncols, figsize):
     return fig
 
 
+def q_weight(cert, omega=None) -> np.ndarray:
+    """Q's weighting in the certificate: the zero-phase (forward-backward) Butterworth Q of
+    the certified design, |Q0(e^{jω dt})|², at ``omega`` (rad/s; default the certificate's
+    grid). The same filter as the learning law's (:meth:`auvctl.learning.QFilter.response`,
+    :func:`auvctl.frequency.q_gain`); computed here from the certificate's ``cutoff_hz``,
+    ``order`` and ``dt`` so that drawing needs no model."""
+    from scipy.signal import butter, sosfreqz
+    w = np.atleast_1d(np.asarray(cert.omega if omega is None else omega, dtype=float))
+    sos = butter(int(cert.order), float(cert.cutoff_hz), fs=1.0 / float(cert.dt), output="sos")
+    _, h = sosfreqz(sos, worN=w / (2 * np.pi), fs=1.0 / float(cert.dt))
+    return np.abs(h) ** 2
+
+
+def weighted_nyquist(cert, law: str, trim: str) -> np.ndarray:
+    """The points the Nyquist figure draws: z = 1 − |Q|·(1 − L_i·C_ii(jω)), shape
+    (n_draw, nω, 3). |1 − z| = |Q|·|1 − L_i C_ii| is the certificate's per-axis bound, so a
+    curve stays inside the disc |1 − z| < 1 exactly where that bound is below 1."""
+    q = q_weight(cert)
+    lc = np.asarray(cert.lc[(law, trim)])
+    return 1.0 - q[None, :, None] * (1.0 - lc)
+
+
+def _required(cert) -> float:
+    return float(getattr(cert, "required", 1.0) or 1.0)
+
+
 def convergence_bound(cert, controller: str | None = None, fig=None):
-    """Bode-style plot: worst case over the uncertainty set of |Q|·|1 − L_i C_ii(jω)| per axis
-    and σ̄(Q(I − L C)) (black), one panel per trim (columns) and base law (rows); the line at
-    1 and the disturbance line ω0 = 0.3 rad/s marked."""
+    """Bode-style plot of what the certificate compares with its bound: the worst case over
+    the uncertainty set of |Q|·|1 − L_i C_ii(jω)| per axis and σ̄(Q(I − L C)) (black
+    dashed), one panel per trim (columns) and base law (rows), against the bound (1, or
+    1 − the margin a design asks for; red). Q's weighting |Q| is drawn grey, its cutoff and
+    the disturbance line ω0 = 0.3 rad/s (Eqs. 34–35) marked and labelled, and each panel's
+    supremum marked: the highest point of the curves is the certificate's ``sup`` there.
+
+    Returns
+    -------
+    Figure: one Axes per (law, trim), row by row; in each, the lines in the order along,
+    cross, vertical, coupled, |Q|, then the bound, ω0 and cutoff lines and the sup marker.
+    """
     keys = list(cert.curves)
     laws = [controller] if controller else sorted({k[0] for k in keys})
     trims = list(dict.fromkeys(k[1] for k in keys))
-    fig = _grid_figure(fig, len(laws), len(trims), (4.2 * len(trims), 3.2 * len(laws)))
+    fig = _grid_figure(fig, len(laws), len(trims),
+                       (max(9.0, 4.4 * len(trims)), 3.3 * len(laws) + 1.2))
     axes = np.array(fig.axes).reshape(len(laws), len(trims))
+    q = q_weight(cert)
+    w_cut = 2 * np.pi * float(cert.cutoff_hz)
+    req = _required(cert)
     for r, law in enumerate(laws):
         for c, trim in enumerate(trims):
             ax = axes[r, c]
-            b = cert.curves[(law, trim)]
+            b = np.asarray(cert.curves[(law, trim)])
             for a, name in enumerate((*PATH_AXES, "coupled")):
                 ax.semilogx(cert.omega, b[:, a], color=AXIS_STYLE[name],
-                            ls="--" if name == "coupled" else "-", lw=1.2, label=name)
-            ax.axhline(1.0, color="r", lw=1)
-            ax.axvline(OMEGA_DIST, color="0.5", ls=":", lw=1)
-            ax.set_ylim(0, max(1.15, float(b.max()) * 1.05))
+                            ls="--" if name == "coupled" else "-", lw=1.2,
+                            label=("coupled σ̄(Q(I − L·C))" if name == "coupled"
+                                   else f"{name}: |Q|·|1 − L·C|"))
+            ax.semilogx(cert.omega, q, color="0.55", ls=(0, (1, 1.5)), lw=1.0,
+                        label="|Q|: Q's weighting (zero-phase Butterworth)")
+            ax.axhline(req, color="r", lw=1,
+                       label=f"bound {req:g}: the certificate holds below it")
+            ax.axvline(OMEGA_DIST, color="0.4", ls=":", lw=1,
+                       label=f"ω0 = {OMEGA_DIST:g} rad/s: the disturbance line")
+            ax.axvline(w_cut, color="0.4", ls="-.", lw=0.8,
+                       label=f"Q cutoff 2π·{cert.cutoff_hz:g} Hz = {w_cut:.3g} rad/s")
+            k, a = np.unravel_index(int(np.argmax(b)), b.shape)
+            ax.plot([cert.omega[k]], [b[k, a]], "v", color="r" if b[k, a] >= req else "k",
+                    ms=6, label="sup over ω and the beliefs")
+            ax.annotate(f"sup {b[k, a]:.3f}", (cert.omega[k], b[k, a]), xytext=(4, 5),
+                        textcoords="offset points", fontsize=7)
+            ax.set_ylim(0, max(1.15 * req, float(b.max()) * 1.08))
             ax.set_title(f"{law} · {trim}", fontsize=9)
             ax.grid(True, which="both", alpha=0.3)
-            if r == len(laws) - 1:
-                ax.set_xlabel("ω (rad/s)")
-            if c == 0:
-                ax.set_ylabel("|Q|·|1 − L·C|")
-    axes[0, 0].legend(fontsize=7, loc="lower left")
-    fig.suptitle(f"Serial ILC bound: L = {cert.gains}, Butterworth {cert.order}, "
-                 f"{cert.cutoff_hz:g} Hz (filtfilt); sup = {cert.sup:.3f}", fontsize=10)
-    fig.tight_layout()
+            ax.set_xlabel("ω [rad/s]")
+            ax.set_ylabel(BOUND_LABEL)
+    handles, labels = axes[0, 0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=min(4, len(labels)), fontsize=7,
+               frameon=False)
+    verdict = f"< {req:g}: holds" if cert.sup < req else f"≥ {req:g}: DOES NOT HOLD"
+    L = cert.learning_filter if getattr(cert, "learning_filter", "") else f"L = {cert.gains}"
+    fig.suptitle(f"ILC convergence certificate: {L}, Q Butterworth order {cert.order} at "
+                 f"{cert.cutoff_hz:g} Hz (filtfilt); sup = {cert.sup:.3f} {verdict}",
+                 fontsize=10)
+    fig.tight_layout(rect=(0, 0.1 + 0.03 * (len(labels) > 4), 1, 1))
     return fig
 
 
 def nyquist_disc(cert, controller: str | None = None, trim: str = "helix", fig=None,
-                 ax=None):
-    """Nyquist-style plot of L_i·C_ii(jω) for every belief of the set against the disc
-    |1 − z| < 1 (inside: |1 − L·C| < 1 without any Q); ω0 = 0.3 rad/s marked."""
+                 ax=None, weighted: bool = True):
+    """Nyquist-style plot of the certificate's per-axis test in the complex plane.
+
+    With ``weighted`` (default), every belief's z(jω) = 1 − |Q|·(1 − L_i·C_ii(jω)) is drawn
+    against the disc |1 − z| < 1 (the bound; 1 − the margin for a design): |1 − z| is
+    exactly the certified |Q|·|1 − L_i C_ii|, so the curves stay inside the disc when the
+    certificate's per-axis bounds hold, and every curve ends at the centre z = 1 where Q
+    has cut it off. ``weighted=False`` draws the raw L_i·C_ii(jω) (no Q), which may leave
+    the disc at frequencies Q suppresses. Dots: ω0 = 0.3 rad/s, the disturbance line.
+    """
     import matplotlib.pyplot as plt
 
     laws = [controller] if controller else sorted({k[0] for k in cert.lc})
     if ax is None:
         if fig is None:
-            fig, axs = plt.subplots(1, len(laws), figsize=(4.6 * len(laws), 4.4), squeeze=False)
+            fig, axs = plt.subplots(1, len(laws), figsize=(4.9 * len(laws), 5.2),
+                                    squeeze=False)
             axs = axs[0]
         else:
             axs = fig.axes
@@ -67,22 +131,33 @@ def nyquist_disc(cert, controller: str | None = None, trim: str = "helix", fig=N
         axs, fig = [ax], ax.figure
     i0 = int(np.argmin(np.abs(cert.omega - OMEGA_DIST)))
     th = np.linspace(0, 2 * np.pi, 200)
+    req = _required(cert)
     for ax_, law in zip(axs, laws, strict=False):
-        lc = cert.lc[(law, trim)]                          # (n_draw, nω, 3)
-        ax_.fill(1 + np.cos(th), np.sin(th), color="0.9", zorder=0)
-        ax_.plot(1 + np.cos(th), np.sin(th), color="r", lw=1)
+        z = weighted_nyquist(cert, law, trim) if weighted else np.asarray(cert.lc[(law, trim)])
+        ax_.fill(1 + req * np.cos(th), req * np.sin(th), color="0.92", zorder=0)
+        ax_.plot(1 + req * np.cos(th), req * np.sin(th), color="r", lw=1,
+                 label=(f"|1 − z| = {req:g}: the bound" if weighted
+                        else "|1 − z| = 1 (no Q)"))
         for a, name in enumerate(PATH_AXES):
-            for d in range(lc.shape[0]):
-                ax_.plot(lc[d, :, a].real, lc[d, :, a].imag, color=AXIS_STYLE[name], lw=0.7,
-                         alpha=0.6, label=name if d == 0 else None)
-            ax_.plot(lc[:, i0, a].real, lc[:, i0, a].imag, "o", ms=3, color=AXIS_STYLE[name])
-        ax_.plot([1], [0], "k+")
-        ax_.set_aspect("equal")
-        ax_.set_xlabel("Re L·C")
-        ax_.set_ylabel("Im L·C")
-        ax_.set_title(f"{law} · {trim}: L·C(jω) and |1 − z| < 1 (dots: 0.3 rad/s)", fontsize=8)
+            for d in range(z.shape[0]):
+                ax_.plot(z[d, :, a].real, z[d, :, a].imag, color=AXIS_STYLE[name], lw=0.7,
+                         alpha=0.7, label=f"{name}, every belief" if d == 0 else None)
+        for a, name in enumerate(PATH_AXES):
+            ax_.plot(z[:, i0, a].real, z[:, i0, a].imag, "o", ms=3, color=AXIS_STYLE[name],
+                     label=f"dots: ω0 = {OMEGA_DIST:g} rad/s (disturbance line)"
+                     if a == 0 else None)
+        ax_.plot([1], [0], "k+", label="z = 1: centre (|Q| → 0)" if weighted else "1")
+        ax_.set_aspect("equal", adjustable="datalim")
+        sym = "1 − |Q|·(1 − L·C)" if weighted else "L·C"
+        ax_.set_xlabel(f"Re {sym} [-]")
+        ax_.set_ylabel(f"Im {sym} [-]")
+        worst = max(float(np.max(np.abs(1.0 - z[..., a]))) for a in range(3))
+        what = ("inside the disc ⇔ |Q|·|1 − L·C| < the bound" if weighted
+                else "raw L·C without Q's weighting")
+        ax_.set_title(f"{law} · {trim}: z = {sym}\n{what}; max |1 − z| = {worst:.3f}",
+                      fontsize=8)
         ax_.grid(True, alpha=0.3)
-        ax_.legend(fontsize=7, loc="upper right")
+        ax_.legend(fontsize=6.5, loc="upper right")
     fig.tight_layout()
     return fig
 
@@ -101,9 +176,9 @@ def model_vs_data(lin, frd, fig=None):
         ax_m.semilogx(w, np.abs(H[a, a]), "o", ms=3, color=col, label=f"{name} data")
         ax_p.semilogx(wm, np.degrees(np.angle(Cm[:, a, a])), color=col)
         ax_p.semilogx(w, np.degrees(np.angle(H[a, a])), "o", ms=3, color=col)
-    ax_m.set_ylabel("|C_ii|")
-    ax_p.set_ylabel("phase (deg)")
-    ax_p.set_xlabel("ω (rad/s)")
+    ax_m.set_ylabel("|C_ii| [-]")
+    ax_p.set_ylabel("phase [deg]")
+    ax_p.set_xlabel("ω [rad/s]")
     ax_m.set_title(f"{lin.controller} · {lin.trim}: model vs data", fontsize=9)
     ax_m.legend(fontsize=7, ncol=2)
     for ax in (ax_m, ax_p):
@@ -113,7 +188,8 @@ def model_vs_data(lin, frd, fig=None):
 
 
 def contraction(results: list, fig=None):
-    """Measured against predicted per-trial contraction at 0.3 rad/s, per law and axis."""
+    """Measured against predicted per-trial contraction at ω0 = 0.3 rad/s (the disturbance
+    line), per law and axis."""
     fig = _grid_figure(fig, 1, len(results), (4.4 * len(results), 3.4))
     for ax, res in zip(fig.axes, results, strict=False):
         meas, pred = np.asarray(res["measured"]), np.asarray(res["predicted"])
@@ -123,7 +199,7 @@ def contraction(results: list, fig=None):
             ax.plot(j, meas[:, a], "o", color=AXIS_STYLE[name], label=f"{name} measured")
         ax.set_xticks(j, [f"{k + 1}/{k}" for k in j])
         ax.set_xlabel("trial ratio j+1 / j")
-        ax.set_ylabel("|ê(0.3 rad/s)| ratio")
+        ax.set_ylabel(f"|ê({OMEGA_DIST:g} rad/s)| ratio [-]")
         ax.set_ylim(0, 1)
         ax.set_title(f"{res['controller']}", fontsize=9)
         ax.grid(True, alpha=0.3)

@@ -6,11 +6,14 @@ import numpy as np
 
 from ..metrics import AXES
 from ._figure import _as_list, _axes
-from .style import MAX_POINTS, _vehicle_suffix
+from .style import LEARNING_COLOURS, MAX_POINTS, _vehicle_suffix
 
-AXIS_LABELS = {"x": r"$x_e$ (m)", "y": r"$y_e$ (m)", "z": r"$z_e$ (m)",
-               "theta": r"$\theta_e$ (°)", "psi": r"$\psi_e$ (°)"}
-SIGNAL_LABELS = (r"$s_{ILC}$ (m)", r"$h_{ILC}$ (m)", r"$e_{ILC}$ (m)")
+AXIS_LABELS = {"x": r"$x_e$ [m]", "y": r"$y_e$ [m]", "z": r"$z_e$ [m]",
+               "theta": r"$\theta_e$ [deg]", "psi": r"$\psi_e$ [deg]"}
+# The learned shift η_ILC = (s, h, e) in the path frame {F} (Eq. 5): s along-track, h
+# cross-track, e vertical (auvctl.learning.serial), named as the python-control inputs.
+SIGNAL_LABELS = ("$U_{along}$: $s$ [m]\n(along-track)", "$U_{cross}$: $h$ [m]\n(cross-track)",
+                 "$U_{vertical}$: $e$ [m]\n(vertical)")
 
 
 def _learning_title(result, base=None) -> str:
@@ -83,7 +86,7 @@ def learning_curve(ilc_result, ax=None, fig=None, base=None, reference: dict | N
                label="paper, total")
     a.set_yscale("log")
     a.set_xlabel("iteration (trial 0: the base law alone)")
-    a.set_ylabel("MAE (m, °)")
+    a.set_ylabel("MAE [m or deg]; total [m + deg]")
     a.set_xticks(it)
     a.grid(True, which="both", alpha=0.3)
     a.legend(fontsize="x-small", ncol=2, loc="best")
@@ -93,8 +96,15 @@ def learning_curve(ilc_result, ax=None, fig=None, base=None, reference: dict | N
     return fig
 
 
+def _shift(ff):
+    """The (n, 3) array of a feedforward (an array, or an object holding it as ``U``)."""
+    return getattr(ff, "U", ff)
+
+
 def learned_signals(ilc_result, ax=None, fig=None, trials=None, max_points: int = MAX_POINTS):
-    """The learned shift s, h, e over time, one line per trial (its held input).
+    """The learned shift η_ILC = (s, h, e) in the path frame (s along-track, h cross-track,
+    e vertical; Eq. 5) over time, one line per trial (the shift it held), the shift learned
+    for the next trial dashed and the law's start-up taper window shaded.
 
     Parameters
     ----------
@@ -111,23 +121,33 @@ def learned_signals(ilc_result, ax=None, fig=None, trials=None, max_points: int 
     -------
     matplotlib.figure.Figure
     """
-    fig, axes = _axes(ax, fig, 3, (7.0, 6.0), "plots.learned_signals", sharex=True)
-    t = ilc_result.trials[0].t
+    fig, axes = _axes(ax, fig, 3, (7.5, 6.4), "plots.learned_signals", sharex=True)
+    t = np.asarray(ilc_result.trials[0].t)
     step = max(1, int(np.ceil(len(t) / max_points)))
     idx = range(len(ilc_result.inputs)) if trials is None else trials
     for i in idx:
-        u = ilc_result.inputs[i]
+        u = np.asarray(ilc_result.inputs[i])
+        it = ilc_result.trials[i].iteration
+        colour = LEARNING_COLOURS[min(it, len(LEARNING_COLOURS) - 1)]
         for k, a in enumerate(axes):
-            a.plot(t[::step], u[::step, k], lw=1, label=f"trial {ilc_result.trials[i].iteration}")
+            a.plot(t[::step], u[::step, k], lw=1, color=colour, label=f"held in trial {it}")
     nxt = ilc_result.trials[-1].iteration + 1
+    ff = np.asarray(_shift(ilc_result.feedforward))
+    window = getattr(ilc_result.config, "window", None)
     for k, a in enumerate(axes):
-        a.plot(t[::step], ilc_result.feedforward[::step, k], "k--", lw=0.8,
-               label=f"next ({nxt})")
+        a.plot(t[::step], ff[::step, k], "k--", lw=0.8,
+               label=f"learned for trial {nxt} (feedforward)")
         a.set_ylabel(SIGNAL_LABELS[k])
         a.grid(True, alpha=0.3)
-    axes[0].legend(fontsize="x-small", ncol=4)
-    axes[0].set_title(_learning_title(ilc_result), fontsize="medium")
-    axes[-1].set_xlabel("t (s)")
+        if window is not None and window[1] > 0:
+            a.axvspan(float(window[0]), float(window[1]), color="0.85", alpha=0.5, lw=0,
+                      label=f"taper {window[0]:g}–{window[1]:g} s: the shift rises from 0"
+                      if k == 0 else None)
+    axes[0].legend(fontsize="x-small", ncol=3, loc="lower left", bbox_to_anchor=(0.0, 1.01),
+                   borderaxespad=0.0, frameon=False)
+    fig.suptitle(_learning_title(ilc_result) + r": learned shift $\eta_{ILC}$ in the path "
+                 "frame", fontsize="medium")
+    axes[-1].set_xlabel("t [s]")
     return fig
 
 

@@ -34,7 +34,7 @@ def montecarlo_box(result, ax=None, metric: str = "total_mae"):
         ax.set_yscale("log")       # a few diverging samples would flatten the boxes
     ax.set_xticks(range(1, len(labels) + 1), labels)
     unit = "m + deg" if metric == "total_mae" else "m² + deg²"
-    ax.set_ylabel(f"{'Total MAE' if metric == 'total_mae' else 'Total MSE'} ({unit})")
+    ax.set_ylabel(f"{'Total MAE' if metric == 'total_mae' else 'Total MSE'} [{unit}]")
     ax.set_title(f"{result.scenario.name}: {result.runs} samples, seed {result.seed}"
                  "\nwhiskers 5–95 %")
     ax.grid(True, axis="y", alpha=0.3)

@@ -10,7 +10,7 @@ from ..errors import FieldError
 from ..paper import CASES, paper_tables
 from ._figure import _as_list
 from .learning import learning_curve
-from .tracking import angle_errors, control_inputs_compare, position_errors, trajectory_3d
+from .tracking import angle_errors, control_inputs, position_errors, trajectory_3d
 
 PAPER_FIGURE_KINDS = ("trajectory_3d", "position_errors", "angle_errors", "control_inputs")
 
@@ -71,13 +71,13 @@ def paper_figures(results: Sequence, scenario, reference=None, case: str | None 
     name = case or (scenario.get("name") if isinstance(scenario, dict) else scenario.name)
     numbers = paper_figure_numbers(name) if name in CASES else {}
     stem = {k: (f"fig{numbers[k]:02d}_{k}" if numbers else k) for k in PAPER_FIGURE_KINDS}
-    shown, pair = paper_runs(results, name)
+    shown, _ = paper_runs(results, name)
     limits = scenario.get("limits") if isinstance(scenario, dict) else scenario.limits
     ref = reference if reference is not None else scenario.trajectory
     figs = {stem["trajectory_3d"]: lambda: trajectory_3d(shown, ref),
             stem["position_errors"]: lambda: position_errors(shown),
             stem["angle_errors"]: lambda: angle_errors(shown),
-            stem["control_inputs"]: lambda: control_inputs_compare(pair, limits)}
+            stem["control_inputs"]: lambda: control_inputs(shown, limits)}
     if learning is not None:
         figs["learning_curve"] = lambda: learning_curve(learning, reference=others,
                                                         paper=paper)

@@ -9,6 +9,8 @@ from typing import Sequence
 import numpy as np
 from scipy.ndimage import maximum_filter1d
 
+from ..columns import Column
+from ..conventions import OMEGA_DIST
 from ..errors import FieldError
 from ..metrics import T_START, errors_in_units
 from ..params import AUVParams, Belief, lumped, vehicle_from_record
@@ -23,7 +25,7 @@ from .style import (
     theta_labels,
 )
 
-TUBE_WINDOW = 21.0        # s: one period of the disturbance line ω0 = 0.3 rad/s
+TUBE_WINDOW = 21.0        # s: ≈ 2π/ω0 = 20.9 s, one period of the disturbance line ω0 = 0.3 rad/s
 STARTUP_SPAN = 1.5        # the start-up panels show 0 ≤ t ≤ 1.5·t_min (150 s)
 
 
@@ -183,11 +185,12 @@ def _error_tube(results, ax_tube, ax_dist, t_min: float, max_points: int) -> Non
     ax_tube.grid(True, alpha=0.3)
     ax_tube.legend(loc="upper right", fontsize="x-small")
     ax_dist.axvline(t_min, color="0.3", linestyle=":", linewidth=1.0)
-    ax_dist.text(t_min, 0.97, f" t = {t_min:g} s: metrics start", fontsize="x-small",
-                 color="0.3", va="top", transform=ax_dist.get_xaxis_transform())
+    ax_dist.text(t_min, 0.97, f"metrics start: t = {t_min:g} s ", fontsize="x-small",
+                 color="0.3", va="top", ha="right", transform=ax_dist.get_xaxis_transform())
     ax_dist.set_xlabel("t [s]")
-    ax_dist.set_ylabel(r"$|\eta_{1e}|$ [m]")
-    ax_dist.set_title(f"tube radius: max distance from the reference over {TUBE_WINDOW:g} s",
+    ax_dist.set_ylabel(rf"max $|\eta_{{1e}}|$ over {TUBE_WINDOW:g} s [m]")
+    ax_dist.set_title(f"tube radius: max distance over a sliding {TUBE_WINDOW:g}-s window\n"
+                      f"(≈ 2π/ω0, one period of the ω0 = {OMEGA_DIST:g} rad/s disturbance)",
                       fontsize="small")
     ax_dist.grid(True, which="both", alpha=0.3)
 
@@ -303,44 +306,220 @@ def _tau_max(limits, result, owner: str = "") -> tuple:
     return tm
 
 
-def control_inputs(result, limits=None, ax=None, fig=None, max_points: int = MAX_POINTS):
-    """Applied τ1 (surge force), τ2 (pitch moment), τ3 (yaw moment) with the limits dashed
-    (cf. Figure 6; 0 ≤ τ1 ≤ τ1max, |τ2| ≤ τ2max, |τ3| ≤ τ3max, Assumption 2).
+STARTUP_ZOOM = 20.0       # s: the start-up inset of the control inputs (where they saturate)
+
+INPUT_LABELS = (r"$\tau_1$ surge force [N]", r"$\tau_2$ pitch moment [N·m]",
+                r"$\tau_3$ yaw moment [N·m]")
+INPUT_UNITS = ("N", "N·m", "N·m")
+
+
+def _pick_reference(results, reference, owner: str = "") -> int:
+    """Index of the run the difference panels subtract: ``reference`` as an index or a label
+    ("DIARC", "LARC-1"); by default the base law of the learning runs when it is among the
+    results (LARC − DIARC shows what the feedforward changed), else the first run."""
+    labels = [_label(r) for r in results]
+    if reference is None:
+        cols = [Column.of(r) for r in results]
+        bases = {c.base for c in cols if c.learns}
+        for i, c in enumerate(cols):
+            if not c.learns and c.controller in bases:
+                return i
+        return 0
+    if isinstance(reference, (int, np.integer)) and not isinstance(reference, bool):
+        if -len(results) <= int(reference) < len(results):
+            return int(reference) % len(results)
+    elif isinstance(reference, str):
+        low = [lab.lower() for lab in labels]
+        if reference.lower() in low:
+            return low.index(reference.lower())
+    raise FieldError("reference", reference, f"must be the index (0..{len(results) - 1}) or "
+                     f"the label of one of the runs: {', '.join(labels)}", owner)
+
+
+def _on_grid(r, t_ref: np.ndarray) -> np.ndarray:
+    """``r.tau`` at the times ``t_ref``: the array itself on the same grid, else linear
+    interpolation (NaN outside ``r``'s time span)."""
+    if len(r.t) == len(t_ref) and np.allclose(r.t, t_ref, rtol=0, atol=1e-9):
+        return np.asarray(r.tau, dtype=float)
+    out = np.full((len(t_ref), 3), np.nan)
+    inside = (t_ref >= r.t[0] - 1e-9) & (t_ref <= r.t[-1] + 1e-9)
+    for j in range(3):
+        out[inside, j] = np.interp(t_ref[inside], r.t, r.tau[:, j])
+    return out
+
+
+def input_differences(results, reference=None) -> tuple:
+    """(t, {label: τ − τ_reference (n, 3)}, reference label): every run's applied inputs
+    minus the reference run's, on the reference's time grid (what the difference panels of
+    :func:`control_inputs` draw). ``reference`` as in :func:`control_inputs`."""
+    owner = "plots.input_differences"
+    results = _as_list(results, owner)
+    i0 = _pick_reference(results, reference, owner)
+    ref = results[i0]
+    t = np.asarray(ref.t, dtype=float)
+    tau0 = np.asarray(ref.tau, dtype=float)
+    out = {_label(r): _on_grid(r, t) - tau0 for i, r in enumerate(results) if i != i0}
+    return t, out, _label(ref)
+
+
+def _limit_lines(a, bounds, unit: str, legend: bool, text: bool = True) -> None:
+    for b in bounds:
+        a.axhline(b, color="0.25", linestyle="--", linewidth=0.9,
+                  label="input limits (Assumption 2)" if legend and b == bounds[0] else None)
+        if text:
+            a.annotate(f"{b:g} {unit}", (1.0, b), xycoords=("axes fraction", "data"),
+                       xytext=(3, 0), textcoords="offset points", va="center",
+                       fontsize="x-small", color="0.25", annotation_clip=False)
+
+
+def control_inputs(results, limits=None, ax=None, fig=None, max_points: int = MAX_POINTS,
+                   reference=None, zoom: float | None = STARTUP_ZOOM, difference: bool = True):
+    """Applied τ1 (surge force), τ2 (pitch moment), τ3 (yaw moment) of every run overlaid,
+    one panel per channel, with the limits dashed and labelled (cf. Figure 6;
+    0 ≤ τ1 ≤ τ1max, |τ2| ≤ τ2max, |τ3| ≤ τ3max, Assumption 2).
+
+    At full scale the runs' inputs lie on top of each other (they track the same path), so
+    each channel panel holds an inset of the start-up, 0 ≤ t ≤ ``zoom`` (where the inputs
+    saturate), and, with two runs or more, a difference panel beside it shows each run
+    minus the ``reference`` run.
 
     Parameters
     ----------
-    result : SimResult
+    results : SimResult or sequence of SimResult
+        Runs on one case.
     limits : auvctl.Limits, dict or 3 numbers, optional
-        Input limits; defaults to ``result.scenario.limits``.
+        Input limits; defaults to the first run's ``scenario.limits``.
+    ax : sequence of 3 (overlay panels) or 6 Axes (overlay, then difference panels), optional
+    fig : Figure, optional
+    max_points : int
+        Decimation of the full-scale lines (the inset is decimated on its own span).
+    reference : int or str, optional
+        The run the differences subtract: an index into ``results`` or a label ("DIARC");
+        default the base law of the learning runs when it is among them (LARC − DIARC), else
+        the first run.
+    zoom : float or None
+        Span of the start-up inset, s (None: no inset).
+    difference : bool
+        Draw the difference panels (with one run there is nothing to subtract: none).
 
     Returns
     -------
-    Figure with 3 stacked Axes, each with the input and its two limit lines.
+    Figure: ``fig.axes[:3]`` the channel panels (one line per run, then the two limit
+    lines; the inset of each is in its ``child_axes``), ``fig.axes[3:6]`` the difference
+    panels (one line per run other than the reference, :func:`input_differences`).
     """
     owner = "plots.control_inputs"
-    results = _as_list(result, owner, "result")
-    if len(results) != 1:
-        raise FieldError("result", f"{len(results)} results", "control_inputs draws one "
-                         "result", owner)
-    r = results[0]
-    tm = _tau_max(limits, r, owner)
-    fig, axes = _axes(ax, fig, 3, (8.0, 6.5), owner, sharex=True)
-    k = _step(len(r.t), max_points, owner)
-    t, tau = r.t[::k], r.tau[::k]
-    labels = (r"$\tau_1$ (surge) [N]", r"$\tau_2$ (pitch) [N·m]", r"$\tau_3$ (yaw) [N·m]")
+    results = _as_list(results, owner)
+    if zoom is not None and not (isinstance(zoom, (int, float)) and zoom > 0):
+        raise FieldError("zoom", zoom, "must be a positive number of seconds or None", owner)
+    tm = _tau_max(limits, results[0], owner)
+    diff = difference and len(results) > 1
+    if ax is not None:
+        given = list(np.ravel(np.asarray(ax if isinstance(ax, (list, tuple, np.ndarray))
+                                         else [ax], dtype=object)))
+        if len(given) not in (3, 6):
+            raise FieldError("ax", given, f"must be a sequence of 3 Axes (the channels) or 6 "
+                             f"(channels, then differences), got {len(given)}", owner)
+        fig, axes = given[0].figure, given[:3]
+        daxes = given[3:] if diff else []
+    else:
+        fig = _new_figure(fig, (13.0, 7.6) if diff else (8.5, 7.0))
+        if diff:
+            grid = fig.add_gridspec(3, 2, width_ratios=(1.6, 1.0))
+            axes, daxes = [], []
+            for j in range(3):
+                axes.append(fig.add_subplot(grid[j, 0], sharex=axes[0] if axes else None))
+            for j in range(3):
+                daxes.append(fig.add_subplot(grid[j, 1], sharex=daxes[0] if daxes else None))
+        else:
+            axes = list(fig.subplots(3, 1, sharex=True, squeeze=False)[:, 0])
+            daxes = []
     bounds = ((0.0, tm[0]), (-tm[1], tm[1]), (-tm[2], tm[2]))
+    insets = []
     for j, a in enumerate(axes):
-        a.plot(t, tau[:, j], color=_colour(r, 0), linewidth=0.8, label=_label(r))
-        for b, lab in zip(bounds[j], ("limits", None), strict=True):
-            a.axhline(b, color="gray", linestyle="--", linewidth=1.0, label=lab)
-        a.set_ylabel(labels[j])
-        a.grid(True, alpha=0.3)
         span = bounds[j][1] - bounds[j][0]
-        a.set_ylim(bounds[j][0] - 0.08 * span, bounds[j][1] + 0.08 * span)
+        for i, r in enumerate(results):
+            k = _step(len(r.t), max_points, owner)
+            a.plot(r.t[::k], r.tau[::k, j], color=_colour(r, i), linewidth=0.8,
+                   alpha=0.85, label=_label(r))
+        _limit_lines(a, bounds[j], INPUT_UNITS[j], legend=(j == 0))
+        a.set_ylabel(INPUT_LABELS[j])
+        a.grid(True, alpha=0.3)
+        # room above the limits for the inset, which sits in the upper right corner
+        a.set_ylim(bounds[j][0] - 0.08 * span, bounds[j][1] + 0.95 * span)
+        if zoom is not None:
+            insets.append(_startup_inset(a, results, j, bounds[j], zoom, max_points))
+    for a in axes[:-1]:
+        a.tick_params(labelbottom=False)
     axes[-1].set_xlabel("t [s]")
-    axes[0].legend(loc="upper right", fontsize="small", ncol=2)
-    fig.suptitle(f"Control inputs, {_label(r)} — {case_title(r.scenario)}", fontsize="medium")
+    handles, labs = axes[0].get_legend_handles_labels()
+    axes[0].legend(handles, labs, loc="upper left", fontsize="x-small",
+                   ncol=min(len(labs), 3), framealpha=0.9)
+    if daxes:
+        t, d, ref_label = input_differences(results, reference)
+        k = _step(len(t), max_points, owner)
+        others = [(i, r) for i, r in enumerate(results) if _label(r) in d]
+        for j, a in enumerate(daxes):
+            for i, r in others:
+                a.plot(t[::k], d[_label(r)][::k, j], color=_colour(r, i), linewidth=0.8,
+                       alpha=0.85, label=f"{_label(r)} − {ref_label}")
+            a.axhline(0.0, color="black", linewidth=0.6)
+            a.set_ylabel(rf"$\Delta\tau_{j + 1}$ [{INPUT_UNITS[j]}]")
+            a.grid(True, alpha=0.3)
+            if zoom is not None:
+                _clip_startup(a, t, [d[_label(r)][:, j] for _, r in others], zoom)
+        for a in daxes[:-1]:
+            a.tick_params(labelbottom=False)
+        daxes[0].set_title(f"difference: each run minus {ref_label}", fontsize="small")
+        daxes[0].legend(loc="upper right", fontsize="x-small")
+        daxes[-1].set_xlabel("t [s]")
+    if zoom is not None:
+        axes[0].set_title(f"all runs overlaid; inset: start-up 0 ≤ t ≤ {zoom:g} s",
+                          fontsize="small")
+    names = ", ".join(_label(r) for r in results)
+    fig.suptitle(f"Control inputs, {names} — {case_title(results[0].scenario)}",
+                 fontsize="medium")
     return fig
+
+
+def _clip_startup(a, t, diffs, zoom) -> None:
+    """Scale a difference panel to t > ``zoom``: the start-up differences (up to the whole
+    limit range, shown in the insets) would flatten the rest; that span is shaded and
+    labelled as clipped."""
+    late = t > zoom
+    if not late.any():
+        return
+    peak = max(float(np.nanmax(np.abs(d[late]), initial=0.0)) for d in diffs)
+    full = max(float(np.nanmax(np.abs(d), initial=0.0)) for d in diffs)
+    if peak > 0 and full > 1.15 * peak:
+        a.set_ylim(-1.15 * peak, 1.15 * peak)
+        a.axvspan(0.0, zoom, color="0.85", alpha=0.6, linewidth=0,
+                  label=f"t ≤ {zoom:g} s: clipped (see the insets)")
+
+
+def _startup_inset(a, results, j, bounds, zoom, max_points):
+    """Inset of channel ``j`` over 0 ≤ t ≤ ``zoom`` in the upper right of ``a``, its span
+    outlined on ``a`` (no connector lines)."""
+    from matplotlib.patches import Rectangle
+    ins = a.inset_axes([0.45, 0.55, 0.5, 0.43])
+    for i, r in enumerate(results):
+        early = r.t <= zoom + 1e-9
+        k = _step(int(early.sum()), max_points)
+        ins.plot(r.t[early][::k], r.tau[early][::k, j], color=_colour(r, i), linewidth=0.8,
+                 alpha=0.85)
+    _limit_lines(ins, bounds, "", legend=False, text=False)
+    span = bounds[1] - bounds[0]
+    ins.set_xlim(0.0, zoom)
+    ins.set_ylim(bounds[0] - 0.06 * span, bounds[1] + 0.06 * span)
+    ins.tick_params(labelsize="xx-small", pad=1)
+    ins.set_xlabel("t [s]", fontsize="xx-small", labelpad=0)
+    ins.set_title(f"start-up, first {zoom:g} s", fontsize="xx-small", pad=2)
+    ins.grid(True, alpha=0.3)
+    ins.set_facecolor("white")
+    ins.set_zorder(3)
+    a.add_patch(Rectangle((0.0, bounds[0] - 0.04 * span), zoom, 1.08 * span, fill=False,
+                          edgecolor="0.4", linewidth=0.8, zorder=2))
+    return ins
 
 
 def control_inputs_compare(results, limits=None, fig=None, max_points: int = MAX_POINTS):
@@ -470,15 +649,16 @@ def parameter_estimates(result, scenario=None, ax=None, fig=None,
 def standard_figures(results: Sequence, scenario) -> dict:
     """The figure set ``auvctl simulate --out`` writes, as {file stem: Figure}.
 
-    trajectory_3d, position_errors, angle_errors, control_inputs_<controller> for every
-    result, and parameter_estimates_<controller> for results that record θ̂.
+    trajectory_3d, position_errors, angle_errors, control_inputs (every result overlaid,
+    with the start-up inset and the differences), and parameter_estimates_<controller> for
+    results that record θ̂.
     """
     results = _as_list(results, "plots.standard_figures")
     figs = {"trajectory_3d": trajectory_3d(results, scenario.trajectory),
             "position_errors": position_errors(results),
-            "angle_errors": angle_errors(results)}
+            "angle_errors": angle_errors(results),
+            "control_inputs": control_inputs(results, scenario.limits)}
     for r, tag in zip(results, result_tags(results), strict=True):
-        figs[f"control_inputs_{tag}"] = control_inputs(r, scenario.limits)
         if "theta_hat1" in (r.internals or {}):
             figs[f"parameter_estimates_{tag}"] = parameter_estimates(r, scenario)
     return figs

@@ -11,9 +11,11 @@ from __future__ import annotations
 import difflib
 import hashlib
 import itertools
+import json
 import math
 from dataclasses import dataclass
 from functools import cached_property
+from pathlib import Path
 from typing import Callable
 
 import casadi as ca
@@ -36,6 +38,9 @@ MAX_VERTICES = 4096          # 2^12: vertex enumeration of a lumped parameter's 
 RESERVED = frozenset({"vehicle", "to_vector", "from_vector", "to_dict", "replace", "scaled",
                       "nominal", "vector"})
 N_LINEARITY_POINTS = 8       # random (x, θ) points of the check f − φᵀθ ≡ 0
+# a model file's default gains (Vehicle.gains): the laws' keys and the vehicle they are for
+GAIN_KEYS = ("kinematics", "diarc", "ismc", "vehicle")
+DISTURBANCE_NAMES = ("none", "1", "2")      # the built-in disturbances a model may declare
 
 
 class ModelError(FieldError):
@@ -118,8 +123,14 @@ class Vehicle:
     """Base class of a vehicle model; subclass it in a model file (see :mod:`auvctl.vehicle`).
 
     Class attributes to set: ``name``, ``parameters``, ``inertia``, and optionally ``lumped``,
-    ``theta`` (channel → ordered θ names), ``limits`` (τ1max, τ2max, τ3max), ``reference``.
-    Derived (read-only): :attr:`names`, :attr:`theta_names`, :attr:`sizes`, :meth:`regressors`.
+    ``theta`` (channel → ordered θ names), ``limits`` (τ1max, τ2max, τ3max), ``reference``,
+    and the vehicle's own defaults: ``gains`` (a dict ``{"kinematics": {...}, "diarc": {...},
+    "ismc": {...}}`` or the name of such a JSON file beside the model file, used when a run
+    gives no gains) and ``disturbance`` (``"none"``, ``"1"``, ``"2"`` or the name of a
+    function ``f(t, nu, params)`` of the model file, used when a run asks for the model's,
+    its default).
+    Derived (read-only): :attr:`names`, :attr:`theta_names`, :attr:`sizes`, :meth:`regressors`,
+    :meth:`default_gains`, :meth:`default_disturbance`.
     """
 
     name = "vehicle"
@@ -130,6 +141,8 @@ class Vehicle:
     theta: dict | None = None
     limits: tuple | None = None
     reference: str = ""
+    gains: dict | str | None = None   # the vehicle's default gains (dict or JSON file name)
+    disturbance: str | None = None    # its default disturbance (none, 1, 2 or a function name)
     source: str | None = None        # set by load_vehicle: the file's path
     sha256: str | None = None        # and its SHA-256
     _code: bytes | None = None       # and its bytes (sent to Monte Carlo workers)
@@ -371,6 +384,7 @@ class Vehicle:
             if not ok:
                 raise ModelError(where, f"limits = {lim!r}; allowed: three finite numbers > 0 "
                                  "(τ1max N, τ2max N·m, τ3max N·m)")
+        self._check_defaults(where)
         if tuple(self.actuated) != ACTUATED:
             raise ModelError(where, f"actuated = {tuple(self.actuated)}; auvctl's kinematics "
                              f"law commands u, q, r, so the actuated channels are "
@@ -401,6 +415,64 @@ class Vehicle:
         if extra:
             raise ModelError(where, f"theta names channel(s) {', '.join(map(str, extra))}; "
                              f"allowed: the actuated {', '.join(self.actuated)}")
+
+    def _check_defaults(self, where) -> None:
+        """``gains`` and ``disturbance``: their form here (a gains file is read when the gains
+        are asked for, :meth:`default_gains`, so a model re-derived from its bytes on a worker
+        needs no file beside it; the gains' values are checked by the run specification,
+        which knows the laws' gain classes)."""
+        if not (self.gains is None or isinstance(self.gains, str)):
+            self._read_gains(where)
+        d = self.disturbance
+        if d is None:
+            return
+        if not isinstance(d, str) or not (d in DISTURBANCE_NAMES or d.isidentifier()):
+            raise ModelError(where, f"disturbance = {d!r}; allowed: "
+                             f"{', '.join(DISTURBANCE_NAMES)} or the name of a function "
+                             "f(t, nu, params) defined in the model file")
+        if d not in DISTURBANCE_NAMES and self.source is None:
+            raise ModelError(where, f"disturbance = {d!r} names a function, which needs a "
+                             "model file; allowed without one: " + ", ".join(DISTURBANCE_NAMES))
+
+    def _read_gains(self, where):
+        g = self.gains
+        if g is None:
+            return None
+        shown = g
+        if isinstance(g, str):
+            base = Path(self.source).parent if self.source else Path.cwd()
+            path = (base / g).expanduser()
+            try:
+                g = json.loads(path.read_text("utf-8"))
+            except FileNotFoundError:
+                raise ModelError(where, f"gains = {shown!r}: no such file (a JSON file, "
+                                 "relative to the model file)") from None
+            except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+                raise ModelError(where, f"gains = {shown!r}: not a readable JSON file "
+                                 f"({' '.join(str(exc).split())})") from None
+        if not isinstance(g, dict) or not all(
+                isinstance(v, str) if k == "vehicle" else isinstance(v, dict)
+                for k, v in g.items()) or set(g) - set(GAIN_KEYS):
+            raise ModelError(where, f"gains = {shown!r}; allowed: a dict (or a JSON file of "
+                             f"one) with keys among {', '.join(GAIN_KEYS)}, each law's an "
+                             "object of its gains and 'vehicle' a name")
+        return {k: (dict(v) if isinstance(v, dict) else v) for k, v in g.items()}
+
+    def default_gains(self) -> dict | None:
+        """The gains the model file declares (``gains``, read from its JSON file when it names
+        one, relative to the model file), or None; a fresh dict each call. Raises
+        :class:`ModelError` for a missing or malformed file."""
+        self.validate()
+        return self._read_gains(self.source or self.name)
+
+    def default_disturbance(self) -> str | None:
+        """The disturbance the model file declares, as a run specification writes it
+        (``none``, ``1``, ``2`` or ``FILE.py:FUNC`` with the model file's path), or None."""
+        self.validate()
+        d = self.disturbance
+        if d is None or d in DISTURBANCE_NAMES:
+            return d
+        return f"{self.source}:{d}"
 
     def _check_finite(self, where, forces) -> None:
         """Every f must be finite somewhere near the origin at the nominal values: a NaN

@@ -15,7 +15,7 @@ import traceback
 import types
 from pathlib import Path
 
-from .description import ModelError, Vehicle
+from .description import DISTURBANCE_NAMES, ModelError, Vehicle
 
 MODEL_PREFIX = "_auvctl_model_"
 _MODULES = itertools.count()
@@ -68,6 +68,11 @@ def _from_source(source: bytes, file: Path, shown: str) -> Vehicle:
     except Exception as exc:        # user code inside forces() or a lumped expression
         raise ModelError(shown, f"deriving the model raised {type(exc).__name__} at line "
                          f"{_line_in(exc, file)}: {' '.join(str(exc).split())}") from None
+    name = vehicle.disturbance
+    if name is not None and name not in DISTURBANCE_NAMES and not callable(
+            getattr(module, name, None)):
+        raise ModelError(shown, f"disturbance = {name!r}: the file defines no function "
+                         f"{name!r} (a function f(t, nu, params) -> (Du, Dv, Dw, Dq, Dr))")
     _LOADED[str(file), sha] = vehicle
     return vehicle
 

@@ -13,6 +13,11 @@ laws command the surge force and the pitch and yaw moments directly. Input limit
 for a 1.5 m/s cruise: 40 N of thrust (a 1525 rpm REMUS propeller gives ≈ 67 N at 1.5 m/s,
 Fossen's PythonVehicleSimulator) and 5 N·m of pitch and yaw moment (two 15° fins at
 1.5 m/s give ≈ 4 N·m with Prestero's M_uuδs = 6.15 kg/rad).
+
+The file also declares the vehicle's own defaults: its gains (``remus100_gains.json``, used
+when a run gives no ``--gains``) and its disturbance (``current`` below, used when a run
+gives no ``--disturbance``); docs/vehicles.md, "Gains and disturbance for a new vehicle",
+derives both from the vehicle's inertias and limits.
 """
 
 import casadi as ca
@@ -29,6 +34,8 @@ class Remus100(Vehicle):
     name = "remus100"
     reference = "Prestero 2001, MIT/WHOI MSc thesis"
     limits = (40.0, 5.0, 5.0)
+    gains = "remus100_gains.json"      # beside this file: its defaults when no --gains
+    disturbance = "current"            # the function below: its default disturbance
     parameters = (
         Parameter("m", M, "kg", "inertia", "positive", "m"),
         Parameter("m11", M - X_UD, "kg", "inertia", "positive", "m-X_{\\dot u}"),
