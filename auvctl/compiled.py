@@ -16,6 +16,18 @@ once per machine and every later process (a Monte Carlo worker, a new session) o
 Writes are atomic (temporary file, then ``os.replace``) and guarded by a file lock, so
 concurrent processes neither see half-written libraries nor compile one twice.
 
+Every library is verified before it is loaded: a manifest beside it (``<library>.json``)
+records its SHA-256, its exact size in bytes, the loop's identity (exported name and cache
+key) and its input/output layout. A library whose manifest is missing, unreadable or does not
+match (truncated, replaced by another loop's library, junk), or which fails to load, is
+removed and rebuilt under the lock; a loaded library whose layout differs from the expected
+one is removed and the run uses the VM. If the cache folder cannot be written (read-only,
+disk full), that run uses the VM with one ``RuntimeWarning``. Temporary files older than
+:data:`STALE_TMP_S` (left by killed compiles) are removed when a library is built. The cache
+folder must be private to the user: one owned by another user, or world-writable without
+the sticky bit, is refused with a :class:`~auvctl.errors.FieldError` naming
+``AUVCTL_CACHE_DIR``. :func:`cache_entries` and :func:`clear_cache` back ``auvctl cache``.
+
 Cache folder: ``$AUVCTL_CACHE_DIR``, else ``$XDG_CACHE_HOME/auvctl``, else ``~/.cache/auvctl``.
 Compiler: ``$CC`` (may carry arguments, e.g. ``CC="gcc -m64"``), else ``cc``.
 Flags: ``<opt> -ffp-contract=off -fPIC -shared``; ``-ffp-contract=off`` forbids fused
@@ -36,10 +48,12 @@ from __future__ import annotations
 import contextlib
 import functools
 import hashlib
+import json
 import os
 import platform
 import shlex
 import shutil
+import stat
 import subprocess
 import sys
 import tempfile
@@ -56,10 +70,14 @@ from .errors import FieldError
 
 __all__ = ["CompileError", "Source", "cache_dir", "compiler", "compile_function",
            "compile_loop", "compile_sources", "function_source", "loop_source",
-           "generate_source", "cse_function", "FLAGS", "BufferedFunction"]
+           "generate_source", "cse_function", "FLAGS", "BufferedFunction",
+           "check_cache_folder", "verify_library", "cache_entries", "clear_cache",
+           "clean_stale", "STALE_TMP_S"]
 
 FLAGS = ("-ffp-contract=off", "-fPIC", "-shared")
 COMPILE_TIMEOUT_S = 600.0
+STALE_TMP_S = 600.0          # temporary files of a compile older than this are left-overs
+MANIFEST_VERSION = 1
 
 
 class CompileError(RuntimeError):
@@ -127,12 +145,18 @@ class Source(NamedTuple):
     code: str
     fallback: ca.Function | None
     generate_s: float = 0.0
+    layout: tuple | None = None      # ((rows, cols) of each input), ((rows, cols) of outputs)
+
+
+def _layout(fn: ca.Function) -> tuple:
+    return (tuple(tuple(fn.size_in(i)) for i in range(fn.n_in())),
+            tuple(tuple(fn.size_out(i)) for i in range(fn.n_out())))
 
 
 def function_source(fn: ca.Function) -> Source:
     """:class:`Source` of a Function (falls back to the Function itself)."""
     t0 = time.perf_counter()
-    return Source(fn.name(), generate_source(fn), fn, time.perf_counter() - t0)
+    return Source(fn.name(), generate_source(fn), fn, time.perf_counter() - t0, _layout(fn))
 
 
 def cse_function(fn: ca.Function) -> ca.Function:
@@ -236,7 +260,8 @@ def loop_source(step: ca.Function, n: int) -> Source:
     code = generate_source(step) + _LOOP_KERNEL.format(
         name=name, step=sname, n=int(n), nz=nz, nilc=nilc, nw=nw, nl=nl,
         nmax=max(nz, nilc, nw, 1))
-    return Source(name, code, None, time.perf_counter() - t0)
+    layout = (((nz, 1), (1, int(n)), (nilc, int(n)), (nw, 1)), ((nz, 1), (nl, int(n))))
+    return Source(name, code, None, time.perf_counter() - t0, layout)
 
 
 def _digest(src: str, cc_ident: str, flags: list[str]) -> str:
@@ -264,6 +289,175 @@ def _file_lock(path: Path):
             fcntl.flock(fh, fcntl.LOCK_UN)
 
 
+def check_cache_folder(folder: Path) -> None:
+    """Refuse a cache folder other users could write to (they could plant code in it).
+
+    Raises :class:`FieldError` (field ``AUVCTL_CACHE_DIR``) if ``folder`` is not a folder,
+    is owned by another user, or is world-writable without the sticky bit. A missing
+    folder passes (it is created private, mode 0700).
+    """
+    try:
+        st = os.stat(folder)
+    except FileNotFoundError:
+        return
+    except OSError as exc:
+        raise FieldError("AUVCTL_CACHE_DIR", str(folder), f"cannot read the compile cache "
+                         f"folder ({exc.strerror or exc})", "compiled.cache_dir") from None
+    if not stat.S_ISDIR(st.st_mode):
+        raise FieldError("AUVCTL_CACHE_DIR", str(folder), "the compile cache folder is not "
+                         "a folder", "compiled.cache_dir")
+    if hasattr(os, "getuid") and st.st_uid != os.getuid():
+        raise FieldError("AUVCTL_CACHE_DIR", str(folder), f"the compile cache folder is owned "
+                         f"by another user (uid {st.st_uid}); it must be private to you",
+                         "compiled.cache_dir")
+    if st.st_mode & stat.S_IWOTH and not st.st_mode & stat.S_ISVTX:
+        raise FieldError("AUVCTL_CACHE_DIR", str(folder), "the compile cache folder is "
+                         "world-writable without the sticky bit; it must be private to you "
+                         "(chmod 700)", "compiled.cache_dir")
+
+
+def _manifest_path(so: Path) -> Path:
+    return so.with_suffix(".json")
+
+
+def _sha256_file(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def _json_layout(layout) -> list | None:
+    return None if layout is None else [[list(s) for s in part] for part in layout]
+
+
+def verify_library(so: Path, name: str | None = None, key: str | None = None,
+                   layout=None) -> str | None:
+    """Why the cached library ``so`` must not be loaded, or None if it checks out.
+
+    Checks, before anything is loaded: the manifest beside it exists and parses, names this
+    loop (``name``) and this cache key (``key``), records this ``layout``, is owned by this
+    user like the library, and the library's size and SHA-256 match it exactly.
+    """
+    so = Path(so)
+    try:
+        st = os.stat(so)
+    except FileNotFoundError:
+        return "missing"
+    except OSError as exc:
+        return f"unreadable ({exc.strerror or exc})"
+    try:
+        with open(_manifest_path(so)) as fh:
+            man = json.load(fh)
+    except FileNotFoundError:
+        return "no manifest"
+    except (OSError, ValueError) as exc:
+        return f"unreadable manifest ({type(exc).__name__})"
+    if not isinstance(man, dict) or man.get("version") != MANIFEST_VERSION:
+        return "unknown manifest version"
+    if name is not None and man.get("name") != name:
+        return f"manifest names another loop ({man.get('name')!r})"
+    if key is not None and man.get("key") != key:
+        return "manifest records another cache key"
+    if so.name != f"{man.get('name')}-{str(man.get('key'))[:24]}.so":
+        return "manifest belongs to another library file"
+    if layout is not None and man.get("layout") != _json_layout(layout):
+        return "manifest records another input/output layout"
+    if hasattr(os, "getuid") and st.st_uid != os.getuid():
+        return f"owned by another user (uid {st.st_uid})"
+    if st.st_size != man.get("size"):
+        return f"size {st.st_size} bytes, manifest says {man.get('size')}"
+    try:
+        digest = _sha256_file(so)
+    except OSError as exc:
+        return f"unreadable ({exc.strerror or exc})"
+    if digest != man.get("sha256"):
+        return "SHA-256 differs from the manifest"
+    return None
+
+
+def _remove(*paths) -> None:
+    for p in paths:
+        with contextlib.suppress(OSError):
+            os.remove(p)
+
+
+def _is_tmp(name: str) -> bool:
+    return name.startswith(".") and name.endswith((".c", ".so", ".json"))
+
+
+def clean_stale(folder: Path | None = None, age_s: float = STALE_TMP_S) -> list[Path]:
+    """Remove temporary files of compiles (``.<name>-*.c|.so|.json``) older than ``age_s``."""
+    folder = cache_dir() if folder is None else Path(folder)
+    removed, now = [], time.time()
+    try:
+        entries = list(os.scandir(folder))
+    except OSError:
+        return removed
+    for e in entries:
+        with contextlib.suppress(OSError):
+            if _is_tmp(e.name) and e.is_file() and now - e.stat().st_mtime > age_s:
+                os.remove(e.path)
+                removed.append(Path(e.path))
+    return removed
+
+
+def cache_entries(folder: Path | None = None) -> list[dict]:
+    """One dict per file of the cache folder: ``file``, ``kind``, ``bytes`` and, for a
+    library, ``name`` and ``status`` ("ok" or why it would be rebuilt)."""
+    folder = cache_dir() if folder is None else Path(folder)
+    out = []
+    try:
+        entries = sorted(os.scandir(folder), key=lambda e: e.name)
+    except OSError:
+        return out
+    for e in entries:
+        try:
+            size = e.stat().st_size
+        except OSError:
+            continue
+        row = {"file": e.name, "bytes": size}
+        if _is_tmp(e.name):
+            row["kind"] = "temporary"
+        elif e.name.endswith(".so"):
+            row["kind"] = "library"
+            with contextlib.suppress(OSError, ValueError):
+                with open(_manifest_path(Path(e.path))) as fh:
+                    row["name"] = json.load(fh).get("name")
+            row["status"] = verify_library(Path(e.path)) or "ok"
+        elif e.name.endswith(".json"):
+            row["kind"] = "manifest"
+        elif e.name.endswith(".lock"):
+            row["kind"] = "lock"
+        elif e.name.endswith(".nc"):
+            row["kind"] = "certificate"
+        else:
+            row["kind"] = "other"
+        out.append(row)
+    return out
+
+
+def clear_cache(folder: Path | None = None) -> tuple[int, int]:
+    """Remove every file auvctl keeps in the cache folder; returns (files, bytes) removed.
+
+    Only auvctl's own kinds are removed (libraries, manifests, locks, temporary files,
+    certificates); the folder itself is kept.
+    """
+    folder = cache_dir() if folder is None else Path(folder)
+    n = nbytes = 0
+    for row in cache_entries(folder):
+        if row["kind"] == "other":
+            continue
+        try:
+            os.remove(folder / row["file"])
+        except OSError:
+            continue
+        n += 1
+        nbytes += row["bytes"]
+    return n, nbytes
+
+
 class _Job:
     """One Source on its way to a shared library."""
 
@@ -280,40 +474,68 @@ class _Job:
         self.proc = None
         self.so = None
         self.src = source.code
+        self.layout = source.layout
+        self.retried = False
         if cc is None:
             spec = os.environ.get("CC") or "cc"
             self.error = f"C compiler {spec!r} not found (set CC or install a C compiler)"
             return
         digest = _digest(self.src, _compiler_identity(tuple(cc)), self.flags)
         self.info["hash"] = digest
+        self.digest = digest
         self.folder = folder
         self.so = folder / f"{self.name}-{digest[:24]}.so"
 
+    def _verified(self) -> bool:
+        why = verify_library(self.so, self.name, self.digest, self.layout)
+        if why is None:
+            return True
+        if why != "missing":
+            self.info.setdefault("rebuilt", why)
+        return False
+
     def start(self) -> None:
-        """Begin compiling unless the library is cached; under a lock held until finish()."""
+        """Begin compiling unless a verified library is cached; under a lock held until
+        finish(). Raises FieldError for a cache folder that is not private."""
         if self.error is not None:
             return
+        check_cache_folder(self.folder)
         try:
-            self.folder.mkdir(parents=True, exist_ok=True)
+            self.folder.mkdir(mode=0o700, parents=True, exist_ok=True)
         except OSError as exc:
             self.error = f"cannot create cache folder {self.folder}: {exc}"
             return
-        if self.so.exists():
+        if self._verified():
             self.info["cached"] = True
             return
-        self._lock = _file_lock(self.so.with_suffix(".lock"))
-        self._lock.__enter__()
-        if self.so.exists():     # another process compiled it while we waited
+        try:
+            self._lock = _file_lock(self.so.with_suffix(".lock"))
+            self._lock.__enter__()
+        except OSError as exc:      # read-only folder, disk full: no lock file
+            self._lock = None
+            self.error = f"cannot write to cache folder {self.folder}: {exc}"
+            return
+        if self._verified():     # another process compiled it while we waited
             self.info["cached"] = True
             self._release()
             return
+        _remove(self.so, _manifest_path(self.so))     # damaged or foreign: rebuild
+        clean_stale(self.folder)
         self._t0 = time.perf_counter()
-        fd, c_path = tempfile.mkstemp(prefix=f".{self.name}-", suffix=".c", dir=self.folder)
-        with os.fdopen(fd, "w") as fh:
-            fh.write(self.src)
-        fd, so_tmp = tempfile.mkstemp(prefix=f".{self.name}-", suffix=".so", dir=self.folder)
-        os.close(fd)
-        self._c_path, self._so_tmp = c_path, so_tmp
+        try:
+            fd, c_path = tempfile.mkstemp(prefix=f".{self.name}-", suffix=".c",
+                                          dir=self.folder)
+            self._c_path = c_path
+            with os.fdopen(fd, "w") as fh:
+                fh.write(self.src)
+            fd, so_tmp = tempfile.mkstemp(prefix=f".{self.name}-", suffix=".so",
+                                          dir=self.folder)
+            os.close(fd)
+            self._so_tmp = so_tmp
+        except OSError as exc:
+            self.error = f"cannot write to cache folder {self.folder}: {exc}"
+            self._cleanup()
+            return
         try:
             self.proc = subprocess.Popen([*self.cc, *self.flags, c_path, "-o", so_tmp, "-lm"],
                                          stdout=subprocess.PIPE, stderr=subprocess.PIPE,
@@ -321,6 +543,24 @@ class _Job:
         except OSError as exc:
             self.error = f"cannot run C compiler {self.cc[0]!r}: {exc}"
             self._cleanup()
+
+    def _install(self) -> None:
+        """Move the built library into place and write its manifest (atomically)."""
+        so_tmp = Path(self._so_tmp)
+        man = {"version": MANIFEST_VERSION, "name": self.name, "key": self.digest,
+               "sha256": _sha256_file(so_tmp), "size": so_tmp.stat().st_size,
+               "layout": _json_layout(self.layout), "cc": self.info["cc"],
+               "flags": self.info["flags"], "casadi": ca.__version__}
+        fd, man_tmp = tempfile.mkstemp(prefix=f".{self.name}-", suffix=".json",
+                                       dir=self.folder)
+        try:
+            with os.fdopen(fd, "w") as fh:
+                json.dump(man, fh, indent=1)
+            os.replace(so_tmp, self.so)      # atomic: readers see all or nothing
+            os.replace(man_tmp, _manifest_path(self.so))
+        except OSError:
+            _remove(man_tmp, self.so)
+            raise
 
     def finish(self) -> None:
         if self.proc is not None:
@@ -336,7 +576,10 @@ class _Job:
                     self.error = (f"C compiler {self.cc[0]!r} failed "
                                   f"(exit {self.proc.returncode}): {first}")
                 else:
-                    os.replace(self._so_tmp, self.so)      # atomic: readers see all or nothing
+                    try:
+                        self._install()
+                    except OSError as exc:
+                        self.error = f"cannot write to cache folder {self.folder}: {exc}"
             self.info["compile_s"] = time.perf_counter() - self._t0
             self._cleanup()
             self.proc = None
@@ -354,18 +597,38 @@ class _Job:
             self._lock = None
             lock.__exit__(None, None, None)
 
+    def _layout_error(self, ext: ca.Function) -> str | None:
+        if self.layout is None or _layout(ext) == self.layout:
+            return None
+        return f"{self.so} has layout {_layout(ext)}, expected {self.layout}"
+
     def load(self, strict: bool) -> tuple[ca.Function | None, dict]:
         if self.error is None:
             t0 = time.perf_counter()
             try:
                 ext = ca.external(self.name, str(self.so))
             except Exception as exc:
+                if self.info["cached"] and not self.retried:     # verified yet unloadable:
+                    self.retried = True                          # rebuild it once
+                    self.info["rebuilt"] = "failed to load"
+                    self.info["cached"] = False
+                    _remove(self.so, _manifest_path(self.so))
+                    try:
+                        self.start()
+                        self.finish()
+                    finally:
+                        self._cleanup()
+                    return self.load(strict)
                 self.error = f"cannot load {self.so}: {exc}".splitlines()[0]
             else:
-                self.info["load_s"] = time.perf_counter() - t0
-                self.info["path"] = "compiled"
-                self.info["so"] = str(self.so)
-                return ext, self.info
+                self.error = self._layout_error(ext)
+                if self.error is not None:       # a forged manifest: never use it again
+                    _remove(self.so, _manifest_path(self.so))
+                else:
+                    self.info["load_s"] = time.perf_counter() - t0
+                    self.info["path"] = "compiled"
+                    self.info["so"] = str(self.so)
+                    return ext, self.info
         msg = f"auvctl: {self.error}; running {self.name!r} on the CasADi VM (slower)"
         if strict:
             raise CompileError(msg)

@@ -56,7 +56,7 @@ import numpy as np
 from . import plots
 from ._version import __version__
 from .columns import LEARNING, Column
-from .compiled import cache_dir
+from .compiled import cache_dir, check_cache_folder
 from .conventions import PATH_AXES
 from .errors import FieldError
 from .learning.driver import ILCResult
@@ -1435,6 +1435,8 @@ def cached_certificate(use_cache: bool = True, **kw):
     from .frequency import certify
 
     key = hashlib.sha256((to_json(kw, sort_keys=True) + _source_hash()).encode()).hexdigest()
+    if use_cache:
+        check_cache_folder(cache_dir())      # a shared folder is refused, as for libraries
     path = cache_dir() / f"ilc_certificate-{key[:24]}.nc"
     if use_cache and path.is_file():
         try:

@@ -170,3 +170,190 @@ def test_loop_path_vm():
     scn = Scenario.paper("helical", 1, duration=1.0)
     loop = Loop(scn, ctrl_mod.make("ismc"), path="vm")
     assert loop.path == "casadi-vm"
+
+
+# --- a verified cache (issue 18): manifest checked before load, rebuild, VM fallback --------
+
+def _errors_total(res):
+    return float(np.abs(res.errors).sum())
+
+
+@pytest.fixture
+def own_cache(tmp_path, monkeypatch):
+    """A private, empty cache folder for this test (and none of its libraries loaded yet)."""
+    from pathlib import Path
+
+    from auvctl.caches import clear_caches
+
+    def use(name):
+        folder = Path(tmp_path) / name
+        monkeypatch.setenv("AUVCTL_CACHE_DIR", str(folder))
+        clear_caches()
+        return folder
+
+    yield use
+    clear_caches()
+
+
+def _run(controller, path="compiled"):
+    return simulate(Scenario.paper("helical", 1, duration=5.0), controller, path=path)
+
+
+@pytest.fixture
+def clean_pair(own_cache):
+    """Clean runs of ISMC and DIARC in a reference cache: totals and library paths."""
+    ref = own_cache("ref")
+    out = {}
+    for c in ("ismc", "diarc"):
+        res = _run(c)
+        assert res.info["path"] == "compiled"
+        out[c] = (_errors_total(res), res.info["compile"]["so"])
+    return ref, out
+
+
+def _fresh_copy(own_cache, ref, name):
+    """The reference cache copied to a new folder (its libraries never loaded here)."""
+    import shutil
+    folder = own_cache(name)
+    shutil.copytree(ref, folder)
+    return folder
+
+
+def _replace(path, data):
+    """Replace a file's content through a new inode (a loaded library's pages stay valid)."""
+    import os
+    tmp = path.with_name(path.name + ".new")
+    tmp.write_bytes(data)
+    os.replace(tmp, path)
+
+
+@needs_cc
+@pytest.mark.parametrize("damage", ["truncated", "swapped", "swapped_with_manifest", "junk",
+                                    "empty", "no_manifest"])
+def test_damaged_library_is_detected_and_rebuilt(own_cache, clean_pair, damage):
+    from pathlib import Path
+    ref, clean = clean_pair
+    folder = _fresh_copy(own_cache, ref, damage)
+    diarc = folder / Path(clean["diarc"][1]).name
+    ismc = folder / Path(clean["ismc"][1]).name
+    if damage == "truncated":
+        _replace(diarc, diarc.read_bytes()[: diarc.stat().st_size // 2])
+    elif damage == "swapped":            # the ISMC library in DIARC's slot (same symbol name)
+        _replace(diarc, ismc.read_bytes())
+    elif damage == "swapped_with_manifest":
+        _replace(diarc, ismc.read_bytes())
+        _replace(diarc.with_suffix(".json"), ismc.with_suffix(".json").read_bytes())
+    elif damage == "junk":
+        _replace(diarc, b"\x7fELF not a library" * 100)
+    elif damage == "empty":
+        _replace(diarc, b"")
+    else:
+        diarc.with_suffix(".json").unlink()
+    assert compiled.verify_library(diarc) is not None
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")          # no VM fallback, no warning
+        res = _run("diarc")
+    assert res.info["path"] == "compiled"
+    assert res.info["compile"]["cached"] is False and res.info["compile"]["rebuilt"]
+    assert _errors_total(res) == clean["diarc"][0]
+    assert compiled.verify_library(diarc) is None
+    from auvctl.caches import clear_caches
+    clear_caches()                               # the next run loads the rebuilt library
+    again = _run("diarc")
+    assert again.info["compile"]["cached"] is True and "rebuilt" not in again.info["compile"]
+    assert _errors_total(again) == clean["diarc"][0]
+
+
+@needs_cc
+def test_unwritable_cache_falls_back_to_vm_with_one_warning(own_cache, monkeypatch):
+    import errno
+    import tempfile
+    own_cache("full")
+
+    def disk_full(*a, **k):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(tempfile, "mkstemp", disk_full)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        res = _run("ismc", path="auto")
+    msgs = [str(w.message) for w in caught if issubclass(w.category, RuntimeWarning)]
+    assert len(msgs) == 1 and "cannot write to cache folder" in msgs[0], msgs
+    assert res.info["path"] == "casadi-vm"
+    monkeypatch.undo()
+    own_cache("after")                           # the next run, disk free again: compiled
+    assert _run("ismc").info["path"] == "compiled"
+
+
+def test_unwritable_lock_falls_back_to_vm(own_cache, monkeypatch, tmp_path):
+    """A read-only folder: the lock file cannot be created (as for chmod 500 off root)."""
+    own_cache("ro")
+
+    def read_only(path):
+        raise PermissionError(13, "Permission denied", str(path))
+
+    monkeypatch.setattr(compiled, "_file_lock", read_only)
+    scn = Scenario.paper("helical", 1, duration=5.0)
+    with pytest.warns(RuntimeWarning, match="cannot write to cache folder"):
+        res = simulate(scn, "ismc", path="auto")
+    assert res.info["path"] == "casadi-vm"
+
+
+@pytest.mark.parametrize("mode", [0o777, "other-user"])
+def test_shared_cache_folder_is_refused(own_cache, mode, capsys):
+    import os
+
+    from auvctl.cli import main
+    from auvctl.errors import FieldError
+    folder = own_cache("shared")
+    folder.mkdir()
+    if mode == "other-user":
+        if not hasattr(os, "getuid") or os.getuid() != 0:
+            pytest.skip("needs root to chown")
+        os.chown(folder, 65534, -1)
+    else:
+        os.chmod(folder, mode)
+    with pytest.raises(FieldError, match="AUVCTL_CACHE_DIR"):
+        compiled.check_cache_folder(folder)
+    assert main(["cache", "info"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "AUVCTL_CACHE_DIR" in err and "private" in err
+    if mode == 0o777:
+        os.chmod(folder, 0o1777)                 # world-writable with the sticky bit: allowed
+        compiled.check_cache_folder(folder)
+
+
+def test_stale_temporary_files_are_cleaned(tmp_path):
+    import os
+    import time
+    old, new = tmp_path / ".x_loop1000-abc.c", tmp_path / ".x_loop1000-def.so"
+    keep = tmp_path / "x_loop1000-0123.so"
+    for p in (old, new, keep):
+        p.write_bytes(b"x")
+    past = time.time() - 2 * compiled.STALE_TMP_S
+    os.utime(old, (past, past))
+    os.utime(keep, (past, past))
+    assert compiled.clean_stale(tmp_path) == [old]
+    assert not old.exists() and new.exists() and keep.exists()
+
+
+@needs_cc
+def test_cache_info_and_clear(own_cache, capsys):
+    import json
+
+    from auvctl.cli import main
+    folder = own_cache("cli")
+    assert main(["cache", "info"]) == 0
+    assert "not created yet" in capsys.readouterr().out
+    _run("ismc")
+    assert main(["cache", "info"]) == 0
+    out = capsys.readouterr().out
+    assert str(folder) in out and "library" in out and " ok" in out
+    assert main(["cache", "info", "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    libs = [r for r in doc["entries"] if r["kind"] == "library"]
+    assert len(libs) == 1 and libs[0]["status"] == "ok" and doc["bytes"] > 0
+    (folder / "notes.txt").write_text("mine")
+    assert main(["cache", "clear"]) == 0
+    assert "removed" in capsys.readouterr().out
+    assert [p.name for p in folder.iterdir()] == ["notes.txt"]

@@ -16,10 +16,21 @@ from .._version import __version__
 from ..compiled import CompileError
 from ..errors import FieldError
 from ..simulator import SimulationError
-from . import bench, ilc_check, ilc_design, montecarlo, plot, regressors, reproduce, simulate
+from . import (
+    bench,
+    cache,
+    ilc_check,
+    ilc_design,
+    montecarlo,
+    plot,
+    regressors,
+    reproduce,
+    simulate,
+)
 from .common import DEBUG_ENV, Parser, UsageError, error_message, field_message, one_line
 
-COMMANDS = (simulate, reproduce, plot, montecarlo, ilc_check, ilc_design, regressors, bench)
+COMMANDS = (simulate, reproduce, plot, montecarlo, ilc_check, ilc_design, regressors, bench,
+            cache)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -64,15 +75,36 @@ def main(argv=None) -> int:
     except CompileError as exc:
         print(f"auvctl {command}: error: --sim-path: compiled: {one_line(exc)}", file=err)
         return 1
-    except KeyboardInterrupt:
-        print(f"auvctl {command}: interrupted", file=err)
+    except KeyboardInterrupt as exc:
+        where = user_frame(exc)
+        print(f"auvctl {command}: interrupted" + (f" in {where}" if where else ""), file=err)
         return 130
+    except SystemExit as exc:          # sys.exit() in user code (a disturbance, forces(), ...)
+        where = user_frame(exc) or "user code"
+        print(f"auvctl {command}: error: {where} called sys.exit({exc.code!r}) (raised "
+              "SystemExit); user functions must return values, not exit", file=err)
+        return 2
     except Exception as exc:           # a bug: say so in one line, traceback on request
         if os.environ.get(DEBUG_ENV):
             traceback.print_exc(file=err)
         print(f"auvctl {command}: internal error: {type(exc).__name__}: {one_line(exc)} "
               f"(set {DEBUG_ENV}=1 for a traceback)", file=err)
         return 1
+
+
+USER_MODULES = ("_auvctl_user_", "_auvctl_model_")   # sys.modules names of loaded user files
+
+
+def user_frame(exc: BaseException) -> str | None:
+    """``FILE:FUNCTION`` of the innermost frame of ``exc``'s traceback that runs a user file
+    (a trajectory, disturbance, model or learning-law file), or None."""
+    found, tb = None, exc.__traceback__
+    while tb is not None:
+        frame = tb.tb_frame
+        if str(frame.f_globals.get("__name__", "")).startswith(USER_MODULES):
+            found = f"{frame.f_code.co_filename}:{frame.f_code.co_name}"
+        tb = tb.tb_next
+    return found
 
 
 if __name__ == "__main__":  # pragma: no cover
