@@ -38,6 +38,7 @@ import csv
 import dataclasses
 import datetime as _dt
 import functools
+import glob
 import hashlib
 import io as _io
 import json
@@ -45,6 +46,7 @@ import math
 import os
 import platform
 import tempfile
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Sequence
@@ -60,7 +62,7 @@ from .compiled import cache_dir, check_cache_folder
 from .conventions import PATH_AXES
 from .errors import FieldError
 from .learning.driver import ILCResult
-from .metrics import AXES, Metrics
+from .metrics import AXES, Metrics, divergence_of
 from .model import STATE_NAMES
 from .paper import CASES, paper_table_key, paper_tables, paper_values
 from .params import lumped
@@ -82,12 +84,55 @@ def _file_mode() -> int:
     return 0o666 & ~mask
 
 
+STALE_TMP_AGE = 24 * 3600.0    # s: an atomic_path temporary without a pid counts as stale
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except (PermissionError, OSError):
+        return True                # another user's process, or cannot tell: keep its file
+    return True
+
+
+def clean_stale_temporaries(path) -> list:
+    """Remove the temporaries of :func:`atomic_path` for ``path`` (``.NAME.PID.*.tmp``) that a
+    killed run left: those whose process no longer runs, and those without a pid (older
+    auvctl) not modified for :data:`STALE_TMP_AGE`. Returns the removed paths; never fails."""
+    path = Path(path)
+    removed = []
+    try:
+        candidates = list(path.parent.glob(f".{glob.escape(path.name)}.*.tmp"))
+    except OSError:
+        return removed
+    for tmp in candidates:
+        middle = tmp.name[len(path.name) + 2:-len(".tmp")]   # PID.RANDOM, or RANDOM
+        pid = middle.partition(".")[0]
+        if middle.count(".") > 1 or (middle.count(".") == 1 and not pid.isdigit()):
+            continue                  # another file's temporary (its name extends NAME)
+        try:
+            if "." in middle:
+                if int(pid) == os.getpid() or _pid_alive(int(pid)):
+                    continue
+            elif time.time() - tmp.stat().st_mtime < STALE_TMP_AGE:
+                continue
+            tmp.unlink()
+            removed.append(tmp)
+        except OSError:
+            continue
+    return removed
+
+
 @contextlib.contextmanager
 def atomic_path(path):
     """Yield a temporary path in ``path``'s folder; on success it gets the usual file mode
     and replaces ``path`` (os.replace, atomic); on any failure it is removed."""
     path = Path(path)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    clean_stale_temporaries(path)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.{os.getpid()}.",
+                               suffix=".tmp")
     os.close(fd)
     try:
         yield tmp
@@ -182,6 +227,7 @@ def run_summary(result) -> dict:
         "metrics": result.metrics.to_dict() if result.metrics is not None else None,
         "violations": result.violations,
         "saturation": result.info.get("saturation_fraction") or result.saturation_fraction(),
+        "diverged_t": divergence_of(result)["diverged_t"],
         "paper_table": table,
         "paper": paper_values(table, Column.of(result)),
         "init": None,
@@ -542,10 +588,17 @@ def read_montecarlo(folder) -> SavedMonteCarlo:
     try:
         doc = json.loads((folder / MONTECARLO_FILE).read_text(encoding="utf-8"))
         samples = (folder / MONTECARLO_SAMPLES).read_text(encoding="utf-8")
-    except (OSError, ValueError) as exc:
+    except (OSError, ValueError, RecursionError) as exc:
         raise FieldError("folder", str(folder), f"is not a complete auvctl montecarlo folder: "
+                         f"{' '.join(str(exc).split()) or type(exc).__name__}") from None
+    try:
+        return _saved_montecarlo(doc, samples, str(folder))
+    except FieldError:
+        raise
+    except (KeyError, IndexError, TypeError, ValueError, AttributeError) as exc:
+        raise FieldError("folder", str(folder), f"holds a damaged {MONTECARLO_FILE} or "
+                         f"{MONTECARLO_SAMPLES}: {type(exc).__name__}: "
                          f"{' '.join(str(exc).split())}") from None
-    return _saved_montecarlo(doc, samples, str(folder))
 
 
 def montecarlo_figures(saved) -> dict:
@@ -1058,8 +1111,38 @@ def read_dataset(path):
     if not path.is_file():
         why = old_npz_message(path.parent) if path.name == TIMESERIES_FILE else None
         raise FieldError("path", str(path), why or "does not exist", "read_dataset")
-    with xr.open_dataset(path, engine="netcdf4", decode_timedelta=False) as ds:
-        return ds.load()
+    _check_readable(path, "read_dataset")
+    try:
+        with xr.open_dataset(path, engine="netcdf4", decode_timedelta=False) as ds:
+            return ds.load()
+    except _READ_ERRORS as exc:
+        raise _unreadable(path, exc, "read_dataset") from None
+
+
+# what netCDF4/HDF5/xarray raise on a damaged, truncated or foreign file
+_READ_ERRORS = (OSError, ValueError, KeyError, IndexError, TypeError, RuntimeError)
+
+
+def _check_readable(path: Path, owner: str) -> None:
+    """Refuse an empty file in one line (FieldError) before a reader sees it."""
+    try:
+        size = path.stat().st_size
+    except OSError as exc:
+        raise _unreadable(path, exc, owner) from None
+    if size == 0:
+        raise FieldError("path", str(path), "is empty (0 bytes): not a netCDF file written by "
+                         "auvctl", owner)
+
+
+def _unreadable(path, exc, owner: str) -> FieldError:
+    """The one-line FieldError of a file a reader could not read (the reason kept short)."""
+    if isinstance(exc, FieldError):
+        return exc
+    reason = " ".join(str(exc).split()) or type(exc).__name__
+    if len(reason) > 160:
+        reason = reason[:157] + "..."
+    return FieldError("path", str(path), f"cannot be read as an auvctl netCDF file "
+                      f"(damaged, truncated or another program's): {reason}", owner)
 
 
 class _LayoutSource:
@@ -1236,13 +1319,21 @@ def read_case(folder) -> SavedCase:
     old = old_npz_message(folder)
     if old:
         raise FieldError("folder", str(folder), old, "read_case")
-    ds = read_dataset(folder / TIMESERIES_FILE)
+    path = folder / TIMESERIES_FILE
+    ds = read_dataset(path)
+    if ds.attrs.get("format") != LAYOUT_FORMAT:
+        raise FieldError("path", str(path), f"is a netCDF file but not an auvctl time series "
+                         f"(its 'format' attribute is {ds.attrs.get('format')!r}, expected "
+                         f"{LAYOUT_FORMAT!r})", "read_case")
     cfg_path = folder / "config.json"
     try:           # as saved: building its RunSpec would import a model file it names
         config = json.loads(cfg_path.read_text(encoding="utf-8")) if cfg_path.is_file() else {}
-    except (OSError, ValueError):
+    except (OSError, ValueError, RecursionError):
         config = {}
-    return _saved_case(_DatasetSource(ds), config, folder.name, dataset=ds)
+    try:
+        return _saved_case(_DatasetSource(ds), config, folder.name, dataset=ds)
+    except _READ_ERRORS as exc:      # a variable or attribute missing or malformed
+        raise _unreadable(path, exc, "read_case") from None
 
 
 def case_figures(case, learning=None, lazy: bool = False) -> dict:
@@ -1393,9 +1484,18 @@ def read_certificate(path):
     """A certificate file (:func:`certificate_layout`) read with netCDF4 alone."""
     import netCDF4
 
-    with netCDF4.Dataset(path, "r") as nc:
-        nc.set_auto_mask(False)
-        return certificate_from_dataset(nc)
+    path = Path(path)
+    _check_readable(path, "read_certificate")
+    try:
+        with netCDF4.Dataset(path, "r") as nc:
+            nc.set_auto_mask(False)
+            if "certificate_json" not in nc.ncattrs():
+                raise FieldError("path", str(path), "is a netCDF file but not an auvctl ILC "
+                                 "certificate (no 'certificate_json' attribute)",
+                                 "read_certificate")
+            return certificate_from_dataset(nc)
+    except _READ_ERRORS as exc:
+        raise _unreadable(path, exc, "read_certificate") from None
 
 
 # Modules whose code cannot change a certificate: the command line, presentation and the

@@ -188,3 +188,60 @@ def compute(t: np.ndarray, errors: np.ndarray, t_start: float = T_START) -> Metr
     on one block.
     """
     return RunningMetrics(t_start).add(t, errors).result()
+
+
+# --------------------------------------------------------------------------- divergence
+
+DIVERGED_M = 5.0            # m: |η_1e| beyond this in the metrics' window is a diverged run
+
+
+def divergence(t: np.ndarray, errors: np.ndarray, limit: float = DIVERGED_M,
+               after: float = T_START) -> dict:
+    """Whether a run diverged: |η_1e| > ``limit`` (or a non-finite error) at any sample with
+    t ≥ ``after`` — the one divergence rule (Monte Carlo's :func:`auvctl.montecarlo.classify`,
+    :func:`auvctl.simulator.simulate`'s ``info["divergence"]``, the CLI's verdicts).
+
+    Parameters
+    ----------
+    t : (n,) sample times, s
+    errors : (n, 3) or (n, 5)
+        ``SimResult.errors``; columns 0-2 are η_1e in {F} (Eq. 5), m.
+
+    Returns
+    -------
+    dict
+        ``diverged`` (bool), ``max_error`` (max |η_1e| over t ≥ ``after``, m; NaN when the run
+        ends before ``after``, inf when an error is non-finite) and ``diverged_t`` (first time
+        beyond ``limit``, s, or None).
+    """
+    t = np.asarray(t, dtype=float)
+    window = t >= after
+    if not window.any():
+        return {"diverged": False, "max_error": float("nan"), "diverged_t": None}
+    # a run's times increase: the window is a tail (a view, no copy), else a mask
+    sel = slice(int(np.argmax(window)), None) if np.all(t[1:] >= t[:-1]) else window
+    e = np.asarray(errors, dtype=float)[sel, 0:3]
+    p2 = e[:, 0] ** 2 + e[:, 1] ** 2 + e[:, 2] ** 2     # |η_1e|², compared without roots
+    beyond = ~(p2 <= limit * limit)                     # NaN counts as beyond
+    tw = t[sel]
+    top = float(np.sqrt(np.max(p2))) if np.isfinite(p2).all() else float("inf")
+    return {"diverged": bool(beyond.any()), "max_error": top,
+            "diverged_t": float(tw[np.argmax(beyond)]) if beyond.any() else None}
+
+
+def merge_divergence(a: dict | None, b: dict) -> dict:
+    """The :func:`divergence` of two consecutive blocks of one run (``a`` first)."""
+    if a is None:
+        return dict(b)
+    top = np.nanmax([a["max_error"], b["max_error"]]) \
+        if not (np.isnan(a["max_error"]) and np.isnan(b["max_error"])) else float("nan")
+    return {"diverged": a["diverged"] or b["diverged"], "max_error": float(top),
+            "diverged_t": a["diverged_t"] if a["diverged"] else b["diverged_t"]}
+
+
+def divergence_of(result, after: float = T_START) -> dict:
+    """A run's :func:`divergence`: ``info["divergence"]`` when the simulator recorded it (every
+    sample), else from the stored samples (a run read back from a file)."""
+    info = getattr(result, "info", None) or {}
+    d = info.get("divergence")
+    return dict(d) if d else divergence(result.t, result.errors, after=after)

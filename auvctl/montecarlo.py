@@ -55,6 +55,7 @@ import os
 import pickle
 import sys
 import time
+from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
 
@@ -68,7 +69,7 @@ from .errors import FieldError, check_bool, check_int, check_number
 from .learning import LearningError, LearningLaw, make_law
 from .learning.base import USER_MODULE_PREFIX as LAW_MODULE_PREFIX
 from .learning.driver import run_learning
-from .metrics import AXES, T_START
+from .metrics import AXES, DIVERGED_M, T_START, divergence
 from .params import make_belief
 from .scenarios import Scenario
 from .simulator import CHUNK, PATHS, Loop, SimulationError, simulate
@@ -79,7 +80,6 @@ __all__ = ["MonteCarloResult", "run_montecarlo", "sample_draws", "sample_scenari
            "classify", "column_label", "column_run", "DIVERGED_M", "DIVERGED_AFTER",
            "ORDERING"]
 
-DIVERGED_M = 5.0            # m: |η_1e| beyond this after DIVERGED_AFTER is a diverged run
 DIVERGED_AFTER = T_START    # s: the metrics' window (t ≥ 100 s)
 
 
@@ -94,6 +94,27 @@ def sample_draws(seed: int, i: int, n_phase: int) -> dict:
     phase = rng.uniform(0.0, 2 * math.pi, n_phase) if n_phase else np.zeros(0)
     return {"sample": i, "belief_seed": belief_seed, "offset": tuple(float(v) for v in offset),
             "phase": tuple(float(v) for v in phase)}
+
+
+class _Draws(Sequence):
+    """The draws of samples 0 … ``runs`` − 1, each made by :func:`sample_draws` when it is
+    used (not all up front: a study of 10⁹ samples starts at once); the same dicts as the
+    list ``[sample_draws(seed, i, n_phase) for i in range(runs)]``."""
+
+    def __init__(self, seed: int, runs: int, n_phase: int) -> None:
+        self.seed, self.runs, self.n_phase = seed, runs, n_phase
+
+    def __len__(self) -> int:
+        return self.runs
+
+    def __getitem__(self, i):
+        if isinstance(i, slice):
+            return [self[k] for k in range(*i.indices(self.runs))]
+        if i < 0:
+            i += self.runs
+        if not 0 <= i < self.runs:
+            raise IndexError(i)
+        return sample_draws(self.seed, i, self.n_phase)
 
 
 def sample_scenario(base: Scenario, draws: dict) -> Scenario:
@@ -134,32 +155,11 @@ def classify(t: np.ndarray, errors: np.ndarray, limit: float = DIVERGED_M,
     blend on) the largest |η_1e| after 100 s of a run on the path was 0.69 m (DIARC) and the
     smallest of a run off it 106 m (ISMC); each of those 15 diverged runs tumbled (|θ| beyond
     π/2, once only at t = 453 s) and ended at least 33 m off the path, so "beyond 5 m at the
-    end" would count the same runs there.
-
-    Parameters
-    ----------
-    t : (n,) sample times, s
-    errors : (n, 3) or (n, 5)
-        ``SimResult.errors``; columns 0-2 are η_1e in {F} (Eq. 5), m.
-
-    Returns
-    -------
-    dict
-        ``diverged`` (bool), ``max_error`` (max |η_1e| over t ≥ ``after``, m; NaN when the run
-        ends before ``after``) and ``diverged_t`` (first time beyond ``limit``, s, or None).
+    end" would count the same runs there. The rule is :func:`auvctl.metrics.divergence`
+    (a non-finite error counts as beyond the limit); its parameters and the dict it returns
+    are documented there.
     """
-    t = np.asarray(t, dtype=float)
-    window = t >= after
-    if not window.any():
-        return {"diverged": False, "max_error": math.nan, "diverged_t": None}
-    # a run's times increase: the window is a tail (a view, no copy), else a mask
-    sel = slice(int(np.argmax(window)), None) if np.all(t[1:] >= t[:-1]) else window
-    e = np.asarray(errors, dtype=float)[sel, 0:3]
-    p2 = e[:, 0] ** 2 + e[:, 1] ** 2 + e[:, 2] ** 2     # |η_1e|², compared without roots
-    beyond = p2 > limit * limit
-    tw = t[sel]
-    return {"diverged": bool(beyond.any()), "max_error": math.sqrt(float(np.max(p2))),
-            "diverged_t": float(tw[np.argmax(beyond)]) if beyond.any() else None}
+    return divergence(t, errors, limit, after)
 
 
 def _failed(message: str) -> dict:
@@ -702,7 +702,7 @@ def run_montecarlo(base: Scenario, controllers=("ismc", "diarc", *LEARNING), run
         else:
             columns.append(ctrl_mod.make(c).name)
     n_phase = len(base.disturbance.phase)
-    draws = [sample_draws(seed, i, n_phase) for i in range(runs)]
+    draws = _Draws(seed, runs, n_phase)     # generated as they are used, not up front
     records: list = [None] * runs
     done = 0
     t0 = time.perf_counter()

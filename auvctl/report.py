@@ -17,7 +17,7 @@ import textwrap
 import numpy as np
 
 from .columns import Column
-from .metrics import AXES, subtotals, with_subtotals
+from .metrics import AXES, DIVERGED_M, T_START, subtotals, with_subtotals
 from .paper import CASES, paper_table_key, paper_tables
 from .plots import case_title
 
@@ -156,9 +156,23 @@ def _law_short(runs: list) -> str:
     return "".join(f"; {t}" for t in parts)
 
 
+def diverged_text(run: dict) -> str | None:
+    """``"DIVERGED at t = 123.40 s"`` for a run record that diverged
+    (:func:`auvctl.metrics.divergence`: |η_1e| > 5 m in the metrics' window), else None."""
+    t = run.get("diverged_t")
+    return None if t is None else f"DIVERGED at t = {t:.2f} s"
+
+
+def diverged_lines(runs: list) -> list:
+    """One line per diverged run of ``runs`` (run records), for under a table."""
+    return [f"{run_label(r)}: {diverged_text(r)} (|η_1e| > {DIVERGED_M:g} m after "
+            f"{T_START:g} s; its metrics are not a tracking result)"
+            for r in runs if diverged_text(r)]
+
+
 def learning_table(runs: list) -> str:
     """One row per learning trial: total, position and angle MAE, per-axis MAE and total MSE,
-    with the paper's total MAE where the run has one."""
+    with the paper's total MAE where the run has one; a line under it per diverged trial."""
     header = ["Trial", "Total MAE", "pos [m]", "ang [deg]", "x_e", "y_e", "z_e", "θ_e", "ψ_e",
               "Total MSE", "paper MAE"]
     rows = []
@@ -171,7 +185,7 @@ def learning_table(runs: list) -> str:
                                       ("total_mae", "position_mae", "angle_mae")]
                     + [_fmt(m["mae"][a]) for a in ("x", "y", "z", "theta", "psi")]
                     + [_fmt(m["total_mse"]), _fmt(p and p["total_mae"])])
-    return table(header, rows, WIDTH)
+    return "\n".join([table(header, rows, WIDTH)] + diverged_lines(runs))
 
 
 def format_report(summary: dict, scenario) -> str:
@@ -206,6 +220,7 @@ def format_report(summary: dict, scenario) -> str:
                if case["paper_table"] else "")
         out.append(_fill(f"Metrics over t ≥ 100 s ({TOTALS_NOTE}{src}{law}):"))
         out.append(table(header, rows, WIDTH, groups))
+    out += diverged_lines(runs)
     lim = scenario.limits
     bounds = (("pitch", f"pitch |θ| > {lim.pitch_max_deg:g}°"),
               ("u", f"u ∉ [0, {lim.u_max:g}] m/s"),

@@ -31,7 +31,7 @@ from .compiled import BufferedFunction, compile_loop, cse_function
 from .controllers.base import LawContext
 from .errors import FieldError
 from .guidance import kinematics_law
-from .metrics import T_START, Metrics, RunningMetrics
+from .metrics import T_START, Metrics, RunningMetrics, divergence, divergence_of, merge_divergence
 from .params import ParamSymbols, lumped
 from .scenarios import Scenario
 from .vehicles import PAPER
@@ -79,8 +79,9 @@ class SimResult:
         The scenario the trial ran on (``scenario.to_dict()`` when written to a file).
     info : dict
         ``path``, ``build_s``, ``run_s``, ``controller``, ``compile``, ``log_every``,
-        ``n_steps``, ``saturation_fraction`` and, when the stored rate was chosen
-        automatically, ``notes``.
+        ``n_steps``, ``saturation_fraction``, ``divergence`` (:func:`auvctl.metrics.divergence`
+        over every sample of the metrics' window: ``diverged``, ``diverged_t``, ``max_error``)
+        and, when the stored rate was chosen automatically, ``notes``.
     """
 
     controller: str
@@ -95,6 +96,12 @@ class SimResult:
     violations: dict
     iteration: int = 0
     info: dict = field(default_factory=dict)
+
+    @property
+    def diverged(self) -> bool:
+        """Whether the run diverged (:func:`auvctl.metrics.divergence`; ``info["divergence"]``
+        has the time)."""
+        return divergence_of(self)["diverged"]
 
     def __repr__(self) -> str:
         """Short: who ran where, the stored samples and the key metrics (the series:
@@ -680,9 +687,12 @@ def simulate(scenario: Scenario, controller="ismc", ilc: np.ndarray | None = Non
     tally = RunningTally(scenario.limits)
 
     tail = RunningTally(scenario.limits)       # strict judges the metrics' window only
+    div = {"d": None}                          # the divergence rule, on every sample
 
     def on_chunk(t_blk, block):                # every sample, while the run goes
         running.add(t_blk, block[:, LOG_ERR])
+        div["d"] = merge_divergence(div["d"], divergence(t_blk, block[:, LOG_ERR],
+                                                         after=t_start))
         tally.add(t_blk, block[:, LOG_STATE], block[:, LOG_TAU])
         late = t_blk >= t_start
         if late.any():
@@ -701,7 +711,8 @@ def simulate(scenario: Scenario, controller="ismc", ilc: np.ndarray | None = Non
     info = {"path": loop.path, "build_s": t_built - t0, "run_s": wall,
             "controller": law.to_dict(), "compile": dict(loop.compile_info),
             "log_every": int(log_every), "n_steps": n,
-            "saturation_fraction": tally.saturation_fraction()}
+            "saturation_fraction": tally.saturation_fraction(),
+            "divergence": div["d"] or divergence(t, log[:, LOG_ERR], after=t_start)}
     if notes:
         info["notes"] = notes
     return SimResult(

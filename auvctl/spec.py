@@ -88,7 +88,8 @@ FIELD_DOC = {
     "controller": "comma-separated controllers: diarc, ismc, larc (the learning law of "
                   "--ilc-method on --base over --iterations learning trials)",
     "duration": "length of the run, s",
-    "dt": "sample time, s (at most 0.1)",
+    "dt": "sample time, s (at most 0.1; beyond 0.04 the paper's totals move by more than "
+          "10 % and ISMC diverges from 0.08: benchmarks/bench_dt.py)",
     "deviation": "controller's parameter belief: paper (true x (1 - delta)), none (exact), "
                  "random (uniform; needs or draws a seed)",
     "seed": "seed of the random deviation (drawn and reported when omitted)",
@@ -197,6 +198,12 @@ def _text_json_file(name: str, text: str) -> dict:
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise FieldError(name, text, f"not a readable JSON file ({' '.join(str(exc).split())})",
                          "RunSpec") from None
+    except RecursionError:              # nested deeper than the JSON decoder can follow
+        raise FieldError(name, text, "not a readable JSON file (nested too deeply)",
+                         "RunSpec") from None
+    if not isinstance(data, dict):      # null would read as "not given"
+        raise FieldError(name, text, f"holds {json.dumps(data)[:40]}; allowed: a JSON object",
+                         "RunSpec")
     return data
 
 
@@ -618,6 +625,10 @@ class RunSpec:
         try:
             scenario = make(*args, **kw)
         except FieldError as exc:
+            if exc.field == "x0" and spec.initial is None:   # the trajectory's start gave it
+                raise FieldError("trajectory", spec.trajectory, "its start gives a non-finite "
+                                 "initial state (" + " ".join(exc.why.split()) + ")",
+                                 "RunSpec") from None
             name = {"x0": "initial"}.get(exc.field, exc.field)
             raise FieldError(name if name in self.fields() else "trajectory", exc.value,
                              exc.why, "RunSpec") from None
@@ -827,6 +838,8 @@ def load_feedforward(value: str, n: int):
     """A saved learned feedforward ``U`` → (U, record): the ``--out`` folder of a learning
     run or its ``timeseries.nc`` (variable ``ilc_feedforward``, kept at every sample), or an
     NPZ with an (n, 3) array ``U`` (``ilc_feedforward.npz`` of auvctl 0.3)."""
+    import zipfile
+
     import numpy as np
 
     path = Path(value).expanduser()
@@ -855,7 +868,16 @@ def load_feedforward(value: str, n: int):
                                  "RunSpec")
             U = ff[k]
         else:
-            with np.load(path) as data:
+            if not raw:
+                raise FieldError("ilc_init", value, "is an empty file (expected the --out "
+                                 "folder of a larc run, its timeseries.nc, or an "
+                                 "ilc_feedforward.npz)", "RunSpec")
+            data = np.load(path, allow_pickle=False)
+            if not hasattr(data, "files"):         # a .npy: one bare array, no names
+                raise FieldError("ilc_init", value, "is a .npy array, not a saved "
+                                 "feedforward (a larc run's folder or timeseries.nc, or an "
+                                 "NPZ with 'U')", "RunSpec")
+            with data:
                 U = np.array(data["U"], dtype=float)
     except FieldError:
         raise
@@ -864,10 +886,12 @@ def load_feedforward(value: str, n: int):
             value).expanduser() else "no such file"
         raise FieldError("ilc_init", value, f"{what} (expected the --out folder of a larc "
                          "run, its timeseries.nc, or an ilc_feedforward.npz)", "RunSpec") from None
-    except (OSError, ValueError, KeyError, StopIteration) as exc:
+    except (OSError, ValueError, KeyError, StopIteration, EOFError, TypeError, IndexError,
+            RuntimeError, zipfile.BadZipFile) as exc:     # damaged, truncated or foreign
         raise FieldError("ilc_init", value, f"not a saved feedforward (a larc run's folder or "
                          f"timeseries.nc, or an NPZ with 'U'): "
-                         f"{' '.join(str(exc).split())}", "RunSpec") from None
+                         f"{' '.join(str(exc).split()) or type(exc).__name__}",
+                         "RunSpec") from None
     if U.shape != (n, 3) or not np.all(np.isfinite(U)):
         raise FieldError("ilc_init", value, f"holds U of shape {U.shape}; this run needs "
                          f"({n}, 3) finite values (same duration and dt)", "RunSpec")
@@ -919,3 +943,43 @@ def load_user_function(kind: str, value: str):
                          f"{type(func).__name__})", "RunSpec")
     return func, {"path": str(path), "function": func_name,
                   "sha256": hashlib.sha256(source).hexdigest()}
+
+
+# spec fields whose value may name a Python file that building the run executes, and the
+# config.json "files" record that holds its SHA-256
+_EXECUTED = {"trajectory": "trajectory", "disturbance": "disturbance", "model": "model",
+             "ilc_method": "ilc_method"}
+
+
+def untrusted_config_files(cfg: dict) -> list:
+    """The Python files a run config (the parsed JSON of ``config.json``, before its spec is
+    built) names that would be executed although their SHA-256 is not the one it records:
+    ``[(field, path, why)]``, empty when every named file matches its record. Reads the files,
+    imports nothing."""
+    spec = cfg.get("spec") if isinstance(cfg, dict) else None
+    records = cfg.get("files") if isinstance(cfg, dict) else None
+    if not isinstance(spec, dict):
+        return []
+    records = records if isinstance(records, dict) else {}
+    out = []
+    for name, kind in _EXECUTED.items():
+        value = spec.get(name)
+        if not isinstance(value, str):
+            continue
+        file_part = value if name == "model" else value.rpartition(":")[0]
+        if not file_part.endswith(".py"):
+            continue                          # a built-in name, or an installed law
+        path = Path(file_part).expanduser()
+        rec = records.get(kind) if isinstance(records.get(kind), dict) else {}
+        if not path.is_file():
+            continue                          # building the run says it is missing
+        try:
+            digest = hashlib.sha256(path.read_bytes()).hexdigest()
+        except OSError:
+            continue                          # building the run says it cannot be read
+        if not rec.get("sha256"):
+            out.append((name, str(path), "its SHA-256 is not recorded in the config"))
+        elif rec["sha256"] != digest:
+            out.append((name, str(path), "its SHA-256 differs from the one the config records "
+                                         "(the file changed since the run was saved)"))
+    return out

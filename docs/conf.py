@@ -38,6 +38,7 @@ API_MODULES: list[tuple[str, str]] = [
     ("auvctl.conventions", "names and constants shared by the layers"),
     ("auvctl.columns", "a run's identity: controller, learning base, iteration"),
     ("auvctl.caches", "bounded process-wide caches and clear_caches()"),
+    ("auvctl.budget", "requests bounded up front: steps, memory and time estimated"),
     ("auvctl.vehicle", "vehicle model descriptions and derived regressors"),
     ("auvctl.vehicle.description", "what a vehicle model is: declarations, θ_i, φ_i, checks"),
     ("auvctl.vehicle.loading", "model files, built-in vehicles and their pickles"),

@@ -180,10 +180,13 @@ def test_user_trajectory_and_disturbance_files_run(capsys, tmp_path, user_files,
                          *FAST, "--json")
     assert code == 0, err
     assert json.loads(out)["case"]["x0"][:3] == [-1.0, 2.0, 3.0]
-    # re-running a config after the file changed warns on stderr
+    # re-running a config after the file changed: refused unless --trust-config
     traj.write_text(TRAJ_PY + "\n# edited\n")
     code, out, err = run(capsys, "simulate", "--config", out_dir / "config.json", "--json",
                          "--sim-path", "vm")
+    assert code == 2 and "--trust-config" in err and not out, err
+    code, out, err = run(capsys, "simulate", "--config", out_dir / "config.json", "--json",
+                         "--sim-path", "vm", "--trust-config")
     assert code == 0 and "changed since the run was saved" in err
 
 

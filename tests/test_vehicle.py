@@ -456,7 +456,10 @@ def test_model_recorded_in_config_and_rerun_exactly(tmp_path, capsys):
     assert [r["metrics"] for r in json.loads(again.out)["runs"]] == \
         [r["metrics"] for r in first["runs"]]
     model.write_text(LIFT.read_text() + "\n# edited\n")
-    assert main(["simulate", "--config", str(out / "config.json"), "--quiet"]) == 0
+    assert main(["simulate", "--config", str(out / "config.json"), "--quiet"]) == 2
+    assert "--trust-config" in capsys.readouterr().err
+    assert main(["simulate", "--config", str(out / "config.json"), "--quiet",
+                 "--trust-config"]) == 0
     assert "changed since the run was saved" in capsys.readouterr().err
 
 

@@ -146,7 +146,9 @@ def add_output_arguments(p: argparse.ArgumentParser, out_help: str) -> None:
     p.add_argument("--out", default=None, metavar="DIR", help=out_help)
     p.add_argument("--json", action="store_true",
                    help="print exactly one JSON object on stdout; logs go to stderr")
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--quiet", action="store_true",
+                   help="no plan line and no progress (bar on a terminal, a line every "
+                        "10 s otherwise)")
 
 
 def given_fields(args: argparse.Namespace) -> list:
@@ -182,6 +184,9 @@ def warn_deprecated(command: str, old: str) -> None:
 
 def check_out_dir(out: str) -> Path:
     """An output folder that exists and is writable, or can be created."""
+    if not str(out).strip():
+        raise FieldError("out", out, "empty; give a folder name (--out . for the current "
+                         "folder)")
     path = Path(out).expanduser()
     if path.exists() and not path.is_dir():
         raise FieldError("out", out, "exists and is not a directory")
@@ -205,11 +210,15 @@ def use_agg() -> None:
 
 
 class Progress:
-    """A tqdm progress bar with ETA on stderr over ``total`` units; silent when stderr is not
-    a terminal or when ``quiet``. Call it as ``progress(done, total)``."""
+    """A tqdm progress bar with ETA on stderr over ``total`` units when stderr is a terminal;
+    off a terminal, one line ``auvctl <label>: 3/11 run (27 %), 12 s elapsed, ≈ 33 s left``
+    at most every :attr:`EVERY` s (``clock`` gives the time, for tests). Silent when
+    ``quiet``. Call it as ``progress(done, total)``."""
+
+    EVERY = 10.0        # s between two progress lines off a terminal
 
     def __init__(self, label: str, total: int, unit: str = "step", quiet: bool = False,
-                 stream=None) -> None:
+                 stream=None, clock=time.monotonic) -> None:
         from tqdm import tqdm
 
         self.stream = stream or sys.stderr
@@ -217,9 +226,24 @@ class Progress:
         self.bar = tqdm(total=total, desc=label, unit=unit, unit_scale=True, leave=False,
                         file=self.stream, disable=quiet or not tty, dynamic_ncols=True)
         self.t0 = time.perf_counter()
+        self.lines = not quiet and not tty      # the off-terminal progress lines
+        self.name, self.total, self.unit, self.clock = label, total, unit, clock
+        self.start = self.last = clock()
 
     def __call__(self, done: int, total: int | None = None) -> None:
         self.bar.update(done - self.bar.n)
+        if self.lines:
+            now = self.clock()
+            if now - self.last >= self.EVERY:
+                self.last = now
+                self._line(done, now - self.start)
+
+    def _line(self, done, elapsed: float) -> None:
+        total = self.total or 0
+        frac = min(1.0, done / total) if total else 0.0
+        left = f", ≈ {elapsed * (1 - frac) / frac:.0f} s left" if frac > 0 else ""
+        print(f"auvctl {self.name}: {int(done)}/{total:g} {self.unit} ({100 * frac:.0f} %), "
+              f"{elapsed:.0f} s elapsed{left}", file=self.stream, flush=True)
 
     def set_label(self, label: str) -> None:
         self.bar.set_description(label, refresh=False)
@@ -251,8 +275,7 @@ def verdicts(results) -> list:
     """The after-run verdicts of finished runs, one text each: a pitch or velocity bound
     violated at t ≥ 100 s (the metrics' window; counted on the stored samples, every sample
     unless --log-dt), or a divergence (|η_1e| > 5 m there, Monte Carlo's rule)."""
-    from ..metrics import T_START
-    from ..montecarlo import DIVERGED_M, classify
+    from ..metrics import DIVERGED_M, T_START, divergence_of
     from ..simulator import violations
 
     out = []
@@ -264,10 +287,10 @@ def verdicts(results) -> list:
                 if v["count"]:
                     out.append(f"{who}: bound on {name} violated after t = {T_START:g} s "
                                f"({v['count']} samples from t = {v['first_t']:.2f} s)")
-        c = classify(r.t, r.errors)
+        c = divergence_of(r)            # the library's verdict (every sample), one rule
         if c["diverged"]:
-            out.append(f"{who}: diverged (|eta_1e| > {DIVERGED_M:g} m from t = "
-                       f"{c['diverged_t']:.2f} s)")
+            out.append(f"{who}: DIVERGED at t = {c['diverged_t']:.2f} s "
+                       f"(|eta_1e| > {DIVERGED_M:g} m after {T_START:g} s)")
     return out
 
 

@@ -11,7 +11,7 @@ import argparse
 import os
 import sys
 
-from .. import _deprecations, files
+from .. import _deprecations, budget, files
 from ..errors import FieldError
 from ..montecarlo import (
     DIVERGED_AFTER,
@@ -58,7 +58,9 @@ def register(sub) -> None:
     add_run_arguments(p, BASE_FIELDS)
     _show_study_defaults(p)
     p.add_argument("--path", dest="old_path", default=None, help=argparse.SUPPRESS)
-    p.add_argument("--runs", default="100", help="number of samples (default 100)")
+    p.add_argument("--runs", default="100",
+                   help="number of samples (default 100; a study whose result cannot fit "
+                        "this machine's memory is refused before it starts)")
     p.add_argument("--seed", default="0", help="study seed (default 0)")
     p.add_argument("--workers", default=None,
                    help="local worker processes (default: all available cores)")
@@ -116,6 +118,15 @@ def run(args: argparse.Namespace) -> int:
     controllers = [built.spec.controller[k] if built.learns(k) else law
                    for k, law in enumerate(built.laws)]
     larc_base = next((law for k, law in enumerate(built.laws) if built.learns(k)), spec.base)
+    # refused up front when the study's result cannot fit this machine's memory
+    n_learn = sum(1 for k in range(len(built.laws)) if built.learns(k))
+    cols = len(built.laws) - n_learn + n_learn * spec.iterations
+    per = len(built.laws) - n_learn + n_learn * (spec.iterations + 1)
+    est = budget.estimate_study(built.scenario.n_steps, runs, per, cols,
+                                1 if args.scheduler else workers, spec.sim_path)
+    budget.check_fits(est, "runs", args.runs)
+    if est.long and not args.quiet:
+        print(f"auvctl {NAME}: plan: {est.plan()}", file=sys.stderr)
     bar = Progress(NAME, runs, unit="sample", quiet=args.quiet)
     try:
         res = run_montecarlo(built.scenario, controllers, runs=runs, seed=seed, workers=workers,

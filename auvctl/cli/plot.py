@@ -26,7 +26,8 @@ def register(sub) -> None:
                     f"and {files.CERTIFICATE_FILE} (the ILC certificate figures). DIR may "
                     "also be one case folder of a reproduce folder. No model file or other "
                     "user file is loaded. A folder of NPZ time series (auvctl 0.3) is refused "
-                    "with the command that re-runs it.")
+                    "with the command that re-runs it. An empty, truncated, damaged or "
+                    "foreign file is refused in one line naming it (exit 2).")
     p.add_argument("dir", metavar="DIR", help="the folder to redraw")
     p.add_argument("--dpi", type=int, default=None,
                    help="resolution of the PNGs (default as written: 110, the Monte Carlo box "

@@ -16,13 +16,16 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import json
 import sys
+from pathlib import Path
 
-from .. import files
+from .. import budget, files
 from ..errors import FieldError
 from ..learning import LearningError, learn
 from ..report import format_report
 from ..simulator import simulate
+from ..spec import untrusted_config_files
 from ..startup import blend_info, blend_input
 from .common import (
     CONFIG_COMPATIBLE,
@@ -62,6 +65,11 @@ def register(sub) -> None:
     p.add_argument("--config", metavar="FILE",
                    help="re-run a saved config.json exactly (only --out, --json and --sim-path "
                         "may be added)")
+    p.add_argument("--trust-config", action="store_true",
+                   help="with --config, run the Python files the config names (trajectory, "
+                        "disturbance, model, learning law) even when their SHA-256 differs "
+                        "from the recorded one or is not recorded (default: refuse; see "
+                        "docs/security.md)")
     p.set_defaults(func=run)
 
 
@@ -73,6 +81,7 @@ def _spec(args):
         raise FieldError("config", args.config, f"cannot be combined with {', '.join(given)} "
                          "(the config fixes the run; only --out, --json and --sim-path may be "
                          "added)")
+    _check_config_trust(args)
     try:
         cfg = files.load_config(args.config)
     except FieldError as exc:          # the file's own complaint, on --config
@@ -81,6 +90,22 @@ def _spec(args):
     if hasattr(args, "sim_path"):
         spec = spec.replace(sim_path=args.sim_path)
     return spec, cfg
+
+
+def _check_config_trust(args) -> None:
+    """Refuse a config that names a Python file whose SHA-256 is not the recorded one (it
+    would be executed), unless --trust-config; then say which file runs. Imports nothing."""
+    try:
+        raw = json.loads(Path(args.config).read_text("utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError, RecursionError):
+        return                         # files.load_config says what is wrong with it
+    for field, path, why in untrusted_config_files(raw):
+        if not getattr(args, "trust_config", False):
+            raise FieldError("config", args.config, f"names {path!r} (--{field.replace('_', '-')}"
+                             f"), which would be executed, but {why}; check the file and pass "
+                             "--trust-config to run it anyway")
+        print(f"auvctl {NAME}: note: --trust-config: executing {path!r} (--"
+              f"{field.replace('_', '-')}): {why}", file=sys.stderr)
 
 
 def _compare_record(cfg: dict, run) -> list:
@@ -95,9 +120,14 @@ def _compare_record(cfg: dict, run) -> list:
             old.pop("vehicle", None)   # an edited model file: said below, by name
             new.pop("vehicle", None)
         diff = sorted(k for k in set(old) | set(new) if old.get(k) != new.get(k))
+        recorded = cfg.get("files") or {}
+        edited = sorted(kind for kind, rec in run.files.items()
+                        if (recorded.get(kind) or {}).get("sha256") != rec.get("sha256"))
         if diff:
+            why = (f"the {', '.join(edited)} file(s) it names are not the recorded ones"
+                   if edited else "library defaults changed since the run was saved?")
             warnings.append(f"the rebuilt scenario differs from the recorded one in {diff} "
-                            "(library defaults changed since the run was saved?)")
+                            f"({why})")
     for kind, rec in run.files.items():
         old_rec = (cfg.get("files") or {}).get(kind) or {}
         if old_rec.get("sha256") and old_rec["sha256"] != rec["sha256"]:
@@ -169,6 +199,15 @@ def run(args: argparse.Namespace) -> int:
     reused, slots = _reused(built), {}
     trials = [spec.iterations + 1 if built.learns(k) else 0 if k in reused else 1
               for k in range(len(built.laws))]
+    # refused up front when it cannot fit this machine's memory (auvctl.budget)
+    est = budget.estimate_runs(sc.n_steps, sum(trials), spec.sim_path, every)
+    # the flag named: the one further above its default (trials 2, duration 1000 s)
+    many = (any(built.learns(k) for k in range(len(built.laws)))
+            and (spec.iterations + 1) / 2 > spec.duration / 1000.0)
+    budget.check_fits(est, "iterations" if many else "duration",
+                      spec.iterations if many else spec.duration)
+    if est.long and not args.quiet:
+        print(f"auvctl {NAME}: plan: {est.plan()}", file=err)
     bar = Progress(NAME, sum(trials), unit="run", quiet=args.quiet)
     try:
         for k, law in enumerate(built.laws):
