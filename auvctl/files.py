@@ -69,6 +69,7 @@ from .params import lumped
 from .scenarios import Limits
 from .simulator import decimate
 from .spec import RunSpec
+from .vehicle import Vehicle
 
 CONFIG_FORMAT = "auvctl-run-config"
 CONFIG_VERSION = 2          # 2: the spec is a RunSpec dict; version 1 files are read too
@@ -729,13 +730,9 @@ class StoredVehicle:
     def unit(self, name: str) -> str:
         return self.units.get(name, "")
 
-    @property
-    def sizes(self) -> tuple:
-        return tuple(len(th) for th in self.theta_names)
-
-    @property
-    def n_theta(self) -> int:
-        return sum(self.sizes)
+    # the same derived views as a loaded model (they read only .theta_names)
+    sizes = Vehicle.sizes
+    n_theta = Vehicle.n_theta
 
     def theta_values(self, _params) -> tuple:
         return self.truth

@@ -687,6 +687,7 @@ def simulate(scenario: Scenario, controller="ismc", ilc: np.ndarray | None = Non
     tally = RunningTally(scenario.limits)
 
     tail = RunningTally(scenario.limits)       # strict judges the metrics' window only
+    # (counted only when strict: the recorded violations are the whole run's, in tally)
     div = {"d": None}                          # the divergence rule, on every sample
 
     def on_chunk(t_blk, block):                # every sample, while the run goes
@@ -694,9 +695,10 @@ def simulate(scenario: Scenario, controller="ismc", ilc: np.ndarray | None = Non
         div["d"] = merge_divergence(div["d"], divergence(t_blk, block[:, LOG_ERR],
                                                          after=t_start))
         tally.add(t_blk, block[:, LOG_STATE], block[:, LOG_TAU])
-        late = t_blk >= t_start
-        if late.any():
-            tail.add(t_blk[late], block[late][:, LOG_STATE])
+        if strict:
+            late = t_blk >= t_start
+            if late.any():
+                tail.add(t_blk[late], block[late][:, LOG_STATE])
 
     t, log = loop.run(scenario, ilc, progress, log_every=int(log_every), on_chunk=on_chunk)
     wall = time.perf_counter() - t_built

@@ -16,7 +16,6 @@ import time
 import warnings
 from pathlib import Path
 
-from .. import _deprecations
 from ..errors import FieldError
 from ..learning import law_names
 from ..spec import FIELD_DOC, RunSpec
@@ -172,14 +171,6 @@ def spec_from_args(args: argparse.Namespace, base: RunSpec | None = None) -> Run
             print(f"auvctl {command}: warning: {one_line(w.message)}", file=sys.stderr)
         warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
     return spec
-
-
-def warn_deprecated(command: str, old: str) -> None:
-    """A renamed option still works, with a warning on stderr (``auvctl._deprecations``
-    ``NAMES["auvctl <command> <old>"]`` gives the new name and the removal version)."""
-    text = _deprecations.name_message(f"auvctl {command} {old}")
-    print(f"auvctl {command}: warning: {text}", file=sys.stderr)
-    warnings.warn(text, DeprecationWarning, stacklevel=2)
 
 
 def check_out_dir(out: str) -> Path:
