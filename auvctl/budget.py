@@ -11,8 +11,10 @@ helical case at dt = 0.01 s)::
     python -c "...run_montecarlo(scenario, ['ismc'], runs=24)..."
 
 gave ≈ 455 B per kept step (peak), 1.7 µs per step compiled, 13 µs on the VM and ≈ 940 B per
-sample of a one-column study; the process itself holds 131 MB (RSS) once a loop has run. The
-constants below round these up: an estimate errs towards refusing a little early, never
+sample of a one-column study; the process itself holds 131 MB (RSS) once a loop has run. A
+learning trial whose series is not kept (``learn(keep_trials=...)``) leaves its metrics,
+violations and info: ≈ 6.1 kB each (tracemalloc, 220 vs 20 trials with ``keep_trials=2``).
+The constants below round these up: an estimate errs towards refusing a little early, never
 towards exhausting the machine.
 
 This module imports nothing of auvctl but :mod:`auvctl.errors`.
@@ -25,12 +27,13 @@ import os
 
 from .errors import FieldError
 
-__all__ = ["BYTES_PER_STEP", "BASE_BYTES", "SECONDS_PER_STEP", "BYTES_PER_SAMPLE",
-           "BYTES_PER_SAMPLE_COLUMN", "PLAN_SECONDS", "Estimate", "machine_memory",
-           "estimate_runs", "estimate_study", "check_fits", "format_bytes", "format_seconds",
-           "format_count"]
+__all__ = ["BYTES_PER_STEP", "BYTES_PER_RECORD", "BASE_BYTES", "SECONDS_PER_STEP",
+           "BYTES_PER_SAMPLE", "BYTES_PER_SAMPLE_COLUMN", "PLAN_SECONDS", "Estimate",
+           "machine_memory", "estimate_runs", "estimate_study", "check_fits", "format_bytes",
+           "format_seconds", "format_count"]
 
 BYTES_PER_STEP = 480            # memory kept per simulated step (state, errors, inputs, logs)
+BYTES_PER_RECORD = 8_000        # a run's metrics-only record (a learning trial not kept)
 BASE_BYTES = 150_000_000        # the process itself once a loop ran (RSS measured: 131 MB)
 SECONDS_PER_STEP = {"compiled": 2.0e-6, "vm": 1.5e-5}    # per step of one run
 BYTES_PER_SAMPLE = 600           # one Monte Carlo sample's draws and bookkeeping
@@ -86,13 +89,18 @@ def _seconds_per_step(path: str) -> float:
 
 
 def estimate_runs(n_steps: int, runs: int, path: str = "auto",
-                  every: int | None = 1) -> Estimate:
-    """``runs`` simulations of ``n_steps`` steps each, every one kept in memory at every
-    ``every``-th sample (``simulate``: every controller's run and every learning trial, at
-    the stored rate) plus the one running at full rate."""
-    steps = int(n_steps) * int(runs)
-    kept = int(runs) * -(-int(n_steps) // max(1, int(every or 1))) + int(n_steps)
-    return Estimate(steps, BASE_BYTES + kept * BYTES_PER_STEP, steps * _seconds_per_step(path))
+                  every: int | None = 1, kept: int | None = None) -> Estimate:
+    """``runs`` simulations of ``n_steps`` steps each, of which ``kept`` (default all) stay
+    in memory at every ``every``-th sample (``simulate``: every controller's run and the
+    learning trials :func:`auvctl.learn` keeps, at the stored rate; the others leave a
+    record of their metrics) plus the one running at full rate. Time follows ``runs``;
+    memory follows ``kept``."""
+    runs = int(runs)
+    kept = runs if kept is None else min(runs, int(kept))
+    steps = int(n_steps) * runs
+    held = kept * -(-int(n_steps) // max(1, int(every or 1))) + int(n_steps)
+    mem = BASE_BYTES + held * BYTES_PER_STEP + (runs - kept) * BYTES_PER_RECORD
+    return Estimate(steps, mem, steps * _seconds_per_step(path))
 
 
 def estimate_study(n_steps: int, samples: int, runs_per_sample: int, columns: int,

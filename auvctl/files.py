@@ -5,7 +5,11 @@ Every file is written atomically: into a temporary file in the same directory, f
 fsynced, then moved over the target with :func:`os.replace`, so a reader never sees half a
 file and a failed write leaves the old file (or none) in place. A whole output folder is
 written file by file this way after every payload has been built in memory, with
-``config.json`` last: a folder holding ``config.json`` holds a complete run.
+``config.json`` last: a folder holding ``config.json`` holds a complete run. Meanwhile the
+folder holds :data:`LOCK_FILE` (the writer's pid; :func:`folder_lock`), so a second run
+into it is refused; an earlier run's manifest and files are removed before the new ones are
+written (:func:`start_folder`); a failed write is a :class:`WriteError` (``FILE: cannot
+write: reason``) and leaves neither a temporary nor a manifest.
 
 Run folder (:func:`save_run`, ``auvctl simulate --out``) and case folder of ``auvctl
 reproduce`` (:func:`save_case`), one layout; both redrawn by :func:`replot_case`::
@@ -37,6 +41,7 @@ import contextlib
 import csv
 import dataclasses
 import datetime as _dt
+import errno
 import functools
 import glob
 import hashlib
@@ -46,6 +51,7 @@ import math
 import os
 import platform
 import tempfile
+import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -83,6 +89,63 @@ def _file_mode() -> int:
     mask = os.umask(0)
     os.umask(mask)
     return 0o666 & ~mask
+
+
+class WriteError(OSError):
+    """A file or folder that could not be written: ``str()`` is ``FILE: cannot write:
+    reason``, the line the CLI prints (exit 1); ``.path`` is the file (a Path), ``.reason``
+    why in one line ("No space left on device (the disk is full)"). An :class:`OSError`,
+    so callers that catch OSError on a failed write still do; netCDF/HDF errors
+    (RuntimeError("NetCDF: HDF error")) become one too."""
+
+    def __init__(self, path, reason: str, errno_: int | None = None) -> None:
+        super().__init__(errno_, reason)
+        self.path, self.reason = Path(path), reason
+
+    def __str__(self) -> str:
+        return f"{self.path}: cannot write: {self.reason}"
+
+    def __reduce__(self):
+        return (type(self), (self.path, self.reason, self.errno))
+
+    @classmethod
+    def of(cls, path, exc: BaseException) -> "WriteError":
+        """The WriteError of ``path`` from the writer's exception ``exc``."""
+        if isinstance(exc, WriteError):
+            return exc
+        code = getattr(exc, "errno", None)
+        reason = (exc.strerror if isinstance(exc, OSError) and exc.strerror else
+                  " ".join(str(exc).split()) or type(exc).__name__)
+        if code == errno.ENOSPC:
+            reason += " (the disk is full)"
+        elif code is not None and code == getattr(errno, "EDQUOT", None):
+            reason += " (the disk quota is used up)"
+        return cls(path, reason, code if isinstance(code, int) else None)
+
+
+def is_write_failure(exc: BaseException) -> bool:
+    """Whether a writer's exception is a failed write (an OSError, or the RuntimeError
+    netCDF4/h5netcdf raise on an HDF5 error), not a bug in what was being written."""
+    if isinstance(exc, OSError):
+        return True
+    text = str(exc)
+    return isinstance(exc, RuntimeError) and ("NetCDF" in text or "HDF" in text)
+
+
+def make_folder(folder) -> list:
+    """Create ``folder`` and its missing parents; returns the folders created (outermost
+    first). A failure is a :class:`WriteError` naming the folder."""
+    folder = Path(folder)
+    missing = []
+    anc = folder
+    while not anc.exists() and anc.parent != anc:
+        missing.append(anc)
+        anc = anc.parent
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise WriteError.of(folder, exc) from exc
+    return missing[::-1]
 
 
 STALE_TMP_AGE = 24 * 3600.0    # s: an atomic_path temporary without a pid counts as stale
@@ -129,19 +192,26 @@ def clean_stale_temporaries(path) -> list:
 @contextlib.contextmanager
 def atomic_path(path):
     """Yield a temporary path in ``path``'s folder; on success it gets the usual file mode
-    and replaces ``path`` (os.replace, atomic); on any failure it is removed."""
+    and replaces ``path`` (os.replace, atomic); on any failure it is removed, and a failed
+    write (:func:`is_write_failure`: an OSError such as ENOSPC, a netCDF/HDF error) is raised
+    as a :class:`WriteError` naming ``path``."""
     path = Path(path)
     clean_stale_temporaries(path)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.{os.getpid()}.",
-                               suffix=".tmp")
+    try:
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.{os.getpid()}.",
+                                   suffix=".tmp")
+    except OSError as exc:
+        raise WriteError.of(path, exc) from exc
     os.close(fd)
     try:
         yield tmp
         os.chmod(tmp, _file_mode())
         os.replace(tmp, path)
-    except BaseException:
+    except BaseException as exc:
         with contextlib.suppress(OSError):
             os.unlink(tmp)
+        if is_write_failure(exc) and not isinstance(exc, WriteError):
+            raise WriteError.of(path, exc) from exc
         raise
 
 
@@ -157,6 +227,171 @@ def atomic_write_bytes(path, data: bytes) -> Path:
 
 def atomic_write_text(path, text: str) -> Path:
     return atomic_write_bytes(path, text.encode("utf-8"))
+
+
+# --------------------------------------------------------------------------- output folders
+# A folder being written holds LOCK_FILE (the writer's pid); a second run into it is refused.
+# The manifest (config.json, montecarlo.json, reproduce's summary.json) is removed first and
+# written last, so a folder without it is incomplete; an earlier run's outputs are removed
+# before the new ones are written (re-running into a folder replaces that run).
+
+LOCK_FILE = ".auvctl.lock"
+LOCK_YOUNG = 60.0          # s: a lock without a readable pid this young is still being made
+_HELD: dict = {}           # realpath → [thread ident, depth]: the locks this process holds
+
+
+class FolderInUse(FieldError):
+    """An output folder another run is writing (its :data:`LOCK_FILE` names a live pid)."""
+
+
+def _lock_owner(lock: Path) -> int | None:
+    """The pid in a lock file that counts (its process runs), else None (stale)."""
+    try:
+        text = lock.read_text(encoding="utf-8", errors="replace").strip()
+        age = time.time() - lock.stat().st_mtime
+    except FileNotFoundError:
+        return None
+    except OSError:
+        return -1                   # cannot tell: count it as held
+    if not text.isdigit():
+        return -1 if age < LOCK_YOUNG else None
+    pid = int(text)
+    if pid == os.getpid():          # ours but not held: a lock this process left behind
+        return None
+    return pid if _pid_alive(pid) else None
+
+
+def _in_use(folder: Path, pid: int, field: str) -> FolderInUse:
+    who = f"pid {pid}" if pid > 0 else "a process whose pid cannot be read"
+    return FolderInUse(field, str(folder), f"is in use by another auvctl run ({who}; lock "
+                       f"file {folder / LOCK_FILE}); wait for it to finish or give another "
+                       "folder (a lock whose process has ended is taken over)")
+
+
+def _acquire(folder: Path, field: str) -> Path:
+    """Create ``folder``/:data:`LOCK_FILE` exclusively with this pid; a stale one (its
+    process has ended) is taken over, a live one refused (:class:`FolderInUse`)."""
+    lock = folder / LOCK_FILE
+    for _ in range(3):
+        try:
+            fd = os.open(lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
+        except FileExistsError:
+            pid = _lock_owner(lock)
+            if pid is not None:
+                raise _in_use(folder, pid, field) from None
+            with contextlib.suppress(FileNotFoundError):
+                lock.unlink()         # stale: take it over
+            continue
+        except OSError as exc:
+            raise WriteError.of(lock, exc) from exc
+        try:
+            os.write(fd, f"{os.getpid()}\n".encode())
+        except OSError as exc:
+            os.close(fd)
+            with contextlib.suppress(OSError):
+                lock.unlink()
+            raise WriteError.of(lock, exc) from exc
+        os.close(fd)
+        return lock
+    raise _in_use(folder, -1, field)
+
+
+@contextlib.contextmanager
+def folder_lock(folder, field: str = "out"):
+    """Hold ``folder`` (created if needed) for this run: :data:`LOCK_FILE` with the pid,
+    created exclusively, removed at the end, with the folders this created if still empty.
+
+    Re-entrant in one thread (the CLI holds the folder, the writers it calls lock it
+    again); a folder held by another thread or a live process, or inside a folder another
+    run holds, is refused with :class:`FolderInUse` (``field`` names it; exit 2).
+
+    Yields
+    ------
+    Path
+        ``folder``.
+    """
+    folder = Path(folder)
+    key = os.path.realpath(folder)
+    held = _HELD.get(key)
+    if held is not None and held[0] == threading.get_ident():
+        held[1] += 1
+        try:
+            yield folder
+        finally:
+            held[1] -= 1
+        return
+    if held is not None:
+        raise _in_use(folder, os.getpid(), field)
+    parent = folder.parent
+    if os.path.realpath(parent) not in _HELD and (parent / LOCK_FILE).exists():
+        pid = _lock_owner(parent / LOCK_FILE)
+        if pid is not None:
+            raise _in_use(parent, pid, field)
+    created = make_folder(folder)
+    try:
+        lock = _acquire(folder, field)
+    except BaseException:
+        _remove_empty(created)
+        raise
+    _HELD[key] = [threading.get_ident(), 1]
+    try:
+        yield folder
+    finally:
+        del _HELD[key]
+        with contextlib.suppress(OSError):
+            lock.unlink()
+        _remove_empty(created)
+
+
+def _remove_empty(folders) -> None:
+    for d in reversed(list(folders)):
+        with contextlib.suppress(OSError):
+            d.rmdir()                 # only if empty
+
+
+def listed_outputs(manifest: Path) -> list:
+    """The file names an earlier manifest lists under "outputs" (plain names only)."""
+    try:
+        doc = json.loads(manifest.read_text(encoding="utf-8"))
+        names = doc.get("outputs") if isinstance(doc, dict) else None
+    except (OSError, ValueError, RecursionError):
+        return []
+    return [n for n in names if isinstance(n, str) and n and "/" not in n and "\\" not in n
+            and not n.startswith(".")] if isinstance(names, list) else []
+
+
+def start_folder(folder, manifest: str, patterns, markers=()) -> list:
+    """Prepare ``folder`` for a new run: remove its ``manifest`` first (the folder reads as
+    incomplete until the new one is written last), then the earlier run's outputs, the
+    files matching ``patterns`` (glob), when the folder is auvctl's: it holds the
+    manifest, a file of a fixed name among ``patterns``, or one of ``markers``. Other
+    files (not of a name auvctl writes) are never removed. Returns the removed paths; a
+    failure to remove is a :class:`WriteError`."""
+    folder = Path(folder)
+    if not folder.is_dir():
+        return []
+    man = folder / manifest
+    ours = man.is_file() or any((folder / m).exists() for m in markers) or any(
+        (folder / p).is_file() for p in patterns if "*" not in p)
+    names = {p.name for pattern in (patterns if ours else ()) for p in folder.glob(pattern)
+             if p.is_file()}
+    removed = []
+    for path in [man] + [folder / n for n in sorted(names - {manifest})]:
+        try:
+            path.unlink()
+        except FileNotFoundError:
+            continue
+        except OSError as exc:
+            raise WriteError.of(path, exc) from exc
+        removed.append(path)
+    return removed
+
+
+def _undo(paths) -> None:
+    """Remove the files a failed write had written (a folder holds no half of a run)."""
+    for p in paths:
+        with contextlib.suppress(OSError):
+            Path(p).unlink()
 
 
 def to_json(obj, **kw) -> str:
@@ -404,7 +639,8 @@ def timeseries_arrays(result) -> dict:
 
 
 def save_run(out_dir, results: Sequence, config: dict, figures: bool = True,
-             dpi: int = 110, learning: Sequence = (), every: int | None = None) -> list:
+             dpi: int = 110, learning: Sequence = (), every: int | None = None,
+             metrics: dict | None = None) -> list:
     """Write one case's results to ``out_dir`` (created if needed).
 
     Parameters
@@ -424,10 +660,16 @@ def save_run(out_dir, results: Sequence, config: dict, figures: bool = True,
     every : int, optional
         Keep every ``every``-th stored sample (1: all of them); default down to
         :data:`STORED_DT` (:func:`store_at`).
+    metrics : dict, optional
+        The ``metrics.json`` document; default :func:`summary` of ``results`` (give it when
+        it covers runs whose time series are not written).
 
     Returns
     -------
-    list of Path, in the order written (config.json last).
+    list of Path, in the order written (config.json last, with ``"outputs"`` naming the
+    others). The folder is held meanwhile (:func:`folder_lock`), an earlier run's files
+    are removed first (:func:`start_folder`); a failed write is a :class:`WriteError`
+    and leaves none of this run's files.
     """
     results = list(results)
     if not results:
@@ -442,10 +684,37 @@ def save_run(out_dir, results: Sequence, config: dict, figures: bool = True,
         _release_figures()
     spec = config.get("spec")
     spec = RunSpec.from_dict(spec) if isinstance(spec, dict) else spec
-    payloads.append(("metrics.json", to_json(summary(results, spec), indent=1) + "\n"))
-    payloads.append(("config.json", to_json(config, indent=1) + "\n"))
-    written = [write_netcdf(Path(out_dir) / TIMESERIES_FILE, layout)]
-    return written + write_payloads(out_dir, payloads)
+    doc = summary(results, spec) if metrics is None else metrics
+    payloads.append(("metrics.json", to_json(doc, indent=1) + "\n"))
+    return write_run_folder(out_dir, layout, payloads, config)
+
+
+RUN_MANIFEST = "config.json"
+RUN_OUTPUTS = ("timeseries.nc", "metrics.json", "*.png", "timeseries_*.npz")
+
+
+def write_run_folder(out_dir, layout, payloads, config: dict) -> list:
+    """Write a run or case folder: the time series, ``payloads`` [(name, data)], then
+    :data:`RUN_MANIFEST` last with ``"outputs"`` naming every file written.
+
+    The folder is locked meanwhile (:func:`folder_lock`); the earlier run's manifest and
+    outputs are removed first (:func:`start_folder`); on a failed write what this wrote is
+    removed again and the :class:`WriteError` raised, so the folder holds no manifest.
+    """
+    out_dir = Path(out_dir)
+    with folder_lock(out_dir):
+        start_folder(out_dir, RUN_MANIFEST, RUN_OUTPUTS)
+        written = []
+        try:
+            written.append(write_netcdf(out_dir / TIMESERIES_FILE, layout))
+            _write_payloads(out_dir, payloads, written)
+            manifest = {**config, "outputs": [p.name for p in written]}
+            written.append(atomic_write_text(out_dir / RUN_MANIFEST,
+                                             to_json(manifest, indent=1) + "\n"))
+        except WriteError:
+            _undo(written)
+            raise
+    return written
 
 
 def _release_figures() -> None:
@@ -498,21 +767,62 @@ def figure_payloads(figs: dict, dpi: int = 110) -> list:
 
 
 def write_payloads(out_dir, payloads) -> list:
-    """Write [(name, bytes or str)] into ``out_dir`` atomically, in order."""
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    written = []
-    for name, data in payloads:
-        if isinstance(data, str):
-            data = data.encode("utf-8")
-        written.append(atomic_write_bytes(out_dir / name, data))
+    """Write [(name, bytes or str)] into ``out_dir`` (created if needed, locked meanwhile:
+    :func:`folder_lock`) atomically, in order; returns the paths.
+
+    A failed write raises :class:`WriteError` (``FILE: cannot write: reason``) and leaves
+    no temporary; the files written before it stay.
+    """
+    written: list = []
+    _write_payloads(out_dir, payloads, written)
     return written
+
+
+def _write_payloads(out_dir, payloads, written: list) -> None:
+    """:func:`write_payloads`, appending each path to ``written`` once it is written (so
+    that a caller can remove them again after a failure)."""
+    out_dir = Path(out_dir)
+    with folder_lock(out_dir):
+        for name, data in payloads:
+            if isinstance(data, str):
+                data = data.encode("utf-8")
+            written.append(atomic_write_bytes(out_dir / name, data))
+
+
+REPRODUCE_MANIFEST = "summary.json"
+REPRODUCE_OUTPUTS = ("tables.md", "tables.json", "summary.txt", "ilc_certificate.nc",
+                     "ilc_certificate.json", "ilc_certificate_*.png")
+
+
+def start_reproduce_folder(folder, cases) -> list:
+    """Prepare a reproduce folder for a new run: its manifest :data:`REPRODUCE_MANIFEST`
+    and root outputs removed (:func:`start_folder`), and the case folders of the paper's
+    cases not among ``cases`` emptied of an earlier run's files (and removed when empty):
+    afterwards the folder holds nothing its new summary.json does not describe, but
+    files auvctl does not write. Returns the removed paths."""
+    folder = Path(folder)
+    removed = start_folder(folder, REPRODUCE_MANIFEST, REPRODUCE_OUTPUTS,
+                           markers=tuple(CASES))
+    for name in sorted(set(CASES) - set(cases)):
+        case = folder / name
+        if case.is_dir():
+            removed += start_folder(case, RUN_MANIFEST, RUN_OUTPUTS)
+            _remove_empty([case])
+    return removed
+
+
+def finish_reproduce_folder(folder, outputs, doc: dict) -> Path:
+    """Write :data:`REPRODUCE_MANIFEST` last: ``doc`` with ``"outputs"`` (the case folders
+    and root files the run wrote, by name)."""
+    doc = {**doc, "outputs": [Path(p).name for p in outputs]}
+    return atomic_write_text(Path(folder) / REPRODUCE_MANIFEST, to_json(doc, indent=1) + "\n")
 
 
 # --------------------------------------------------------------------------- Monte Carlo
 
 MONTECARLO_FILE = "montecarlo.json"
 MONTECARLO_SAMPLES = "montecarlo_samples.csv"
+MONTECARLO_OUTPUTS = (MONTECARLO_SAMPLES, "montecarlo_box.png")
 
 
 def montecarlo_csv(result) -> str:
@@ -533,11 +843,23 @@ def write_montecarlo(result, folder, extra: dict | None = None) -> dict:
     plot is drawn from the samples as :func:`read_montecarlo` reads them back, so that
     ``auvctl plot`` redraws it identically."""
     doc = {**result.to_dict(), **(extra or {})}
-    payloads = [(MONTECARLO_FILE, to_json(doc, indent=2) + "\n"),
-                (MONTECARLO_SAMPLES, montecarlo_csv(result))]
-    saved = _saved_montecarlo(json.loads(payloads[0][1]), payloads[1][1], str(folder))
+    samples = montecarlo_csv(result)
+    saved = _saved_montecarlo(json.loads(to_json(doc)), samples, str(folder))
+    payloads = [(MONTECARLO_SAMPLES, samples)]
     payloads += figure_payloads(montecarlo_figures(saved), dpi=120)
-    paths = write_payloads(folder, payloads)
+    folder = Path(folder)
+    written: list = []
+    with folder_lock(folder):           # montecarlo.json, the manifest, last
+        start_folder(folder, MONTECARLO_FILE, MONTECARLO_OUTPUTS)
+        try:
+            _write_payloads(folder, payloads, written)
+            doc = {**doc, "outputs": [p.name for p in written]}
+            written.append(atomic_write_text(folder / MONTECARLO_FILE,
+                                             to_json(doc, indent=2) + "\n"))
+        except WriteError:
+            _undo(written)
+            raise
+    paths = [written[-1], *written[:-1]]
     return dict(zip(("json", "csv", "png"), (str(p) for p in paths), strict=True))
 
 
@@ -853,7 +1175,7 @@ def write_layout(path, layout: Layout) -> Path:
     import netCDF4
 
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
+    make_folder(path.parent)
     with atomic_path(path) as tmp, netCDF4.Dataset(tmp, "w", format="NETCDF4") as nc:
         for name, (values, attrs) in layout.coords.items():
             values = np.asarray(values)
@@ -1090,7 +1412,7 @@ def write_netcdf(path, data) -> Path:
     if isinstance(data, Layout):
         return write_layout(path, data)
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
+    make_folder(path.parent)
     enc = {}
     for name, var in data.data_vars.items():
         if var.dtype.kind == "f":
@@ -1398,12 +1720,8 @@ def save_case(out_dir, case, config: dict, figures: bool = True, dpi: int = 110)
                                     dpi)
     spec = config.get("spec")
     spec = RunSpec.from_dict(spec) if isinstance(spec, dict) else spec
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    written = [write_netcdf(out_dir / TIMESERIES_FILE, layout)]
     payloads.append(("metrics.json", to_json(summary(results, spec), indent=1) + "\n"))
-    payloads.append(("config.json", to_json(config, indent=1) + "\n"))
-    return written + write_payloads(out_dir, payloads)
+    return write_run_folder(out_dir, layout, payloads, config)
 
 
 def replot_case(folder, dpi: int = 110) -> list:

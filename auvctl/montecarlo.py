@@ -49,6 +49,7 @@ loops concurrently.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import math
 import os
@@ -56,16 +57,18 @@ import pickle
 import sys
 import time
 from collections.abc import Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from . import _deprecations
 from . import controllers as ctrl_mod
+from . import workers as workers_mod
+from ._version import __version__
 from .columns import PAPER_BASE, Column
 from .compiled import cache_dir, compile_sources, loop_source
 from .errors import FieldError, check_bool, check_int, check_number
+from .journal import Journal
 from .learning import LearningError, LearningLaw, make_law
 from .learning.base import USER_MODULE_PREFIX as LAW_MODULE_PREFIX
 from .learning.driver import run_learning
@@ -78,7 +81,9 @@ from .startup import STARTUP_TIME, blend_info, blend_input
 
 __all__ = ["MonteCarloResult", "run_montecarlo", "sample_draws", "sample_scenario",
            "classify", "column_label", "column_run", "DIVERGED_M", "DIVERGED_AFTER",
-           "ORDERING"]
+           "ORDERING", "StudyStopped"]
+
+StudyStopped = workers_mod.StudyStopped
 
 DIVERGED_AFTER = T_START    # s: the metrics' window (t ≥ 100 s)
 
@@ -242,12 +247,8 @@ def _prebuild(base: Scenario, plan: dict, path: str) -> None:
         simulate(tiny, law, path=path)
 
 
-def _pool_task(payload: bytes, draws: dict, path: str) -> dict:
-    base, plan = _base_from_payload(payload)
-    return _run_sample(base, draws, plan, path)
-
-
-def _dask_task(payload: bytes, draws: dict, path: str) -> dict:
+def _task(payload: bytes, path: str, draws: dict) -> dict:
+    """One sample on a worker (a local process or a Dask worker)."""
     base, plan = _base_from_payload(payload)
     return _run_sample(base, draws, plan, path)
 
@@ -297,6 +298,72 @@ def _warm_cache(base: Scenario, plan: dict, path: str) -> list:
     sources = [loop_source(Loop(base, law, path="vm").step, CHUNK)
                for law in _plan_laws(plan)]
     return [info for _, info in compile_sources(sources, strict=path == "compiled")]
+
+
+def _identity(base: Scenario, plan: dict, seed: int, path: str) -> dict:
+    """What fixes a study's samples (a journal resumes only the same study): the base
+    scenario, the laws, the learning, the start-up blend, the seed, the evaluation path and
+    the auvctl version. The number of samples is not part of it: sample i is the same in a
+    study of any size."""
+    lrn = plan["learning"]
+    return {"scenario": base.to_dict(),
+            "laws": [[name, type(law).__name__, law.to_dict()] for name, law in plan["laws"]],
+            "learning": None if lrn is None else {
+                "name": lrn["name"], "law": [type(lrn["law"]).__name__, lrn["law"].to_dict()],
+                "base": [type(lrn["base"]).__name__, lrn["base"].to_dict()],
+                "iterations": lrn["iterations"]},
+            "startup_time": plan["startup_time"], "seed": seed, "path": path,
+            "auvctl": __version__}
+
+
+def _execute(base, plan, runs, seed, path, workers, client, records, book, done, progress,
+             log) -> dict:
+    """Run the samples ``records`` lacks (in this process, on a local pool or on Dask),
+    filling ``records`` and the journal ``book``; the run's info."""
+    draws = _Draws(seed, runs, len(base.disturbance.phase))   # made as they are used
+
+    def _got(rec):
+        nonlocal done
+        i = rec["draws"]["sample"]
+        if records[i] is not None:        # a resubmitted sample that finished twice
+            return
+        if book is not None:
+            book.append(rec)              # on disk before it counts as done
+        records[i] = rec
+        done += 1
+        if progress is not None:
+            progress(done, runs)
+
+    info: dict = {"seed_rule": "numpy.random.default_rng([seed, sample])", "path": path,
+                  "startup_blend": plan["startup_time"], "resumed": done}
+    todo = (draws[i] for i in range(runs) if records[i] is None)    # lazy, in sample order
+    key = lambda d: d["sample"]  # noqa: E731
+    try:
+        if client is not None:
+            info.update(backend="dask",
+                        scheduler=getattr(client, "scheduler_info", dict)().get("address"))
+            info.update(workers_mod.run_dask(_task, (_payload(base, plan), path), todo,
+                                             client, _got, key=key, log=log))
+            return info
+        t_warm = time.perf_counter()
+        compile_infos = _warm_cache(base, plan, path)
+        info.update(backend="local", workers=workers, warm_cache_s=time.perf_counter() - t_warm,
+                    compile=[{k: ci.get(k) for k in ("path", "compile_s", "cached", "so")}
+                             for ci in compile_infos])
+        if workers == 1 or runs - done <= 1:
+            for d in todo:
+                _got(_run_sample(base, d, plan, path))
+            return info
+        payload = _payload(base, plan)
+        info.update(workers_mod.run_pool(
+            _task, (payload, path), todo, min(workers, runs - done), _got, key=key,
+            mp_context=_mp_context(), initializer=_init_worker,
+            initargs=(payload, _cache_env(), path), log=log))
+        return info
+    except workers_mod.StudyStopped as exc:
+        kept = f", kept in {book.path}" if book is not None else ""
+        raise workers_mod.StudyStopped(f"{exc}; {done} of {runs} samples finished{kept}") \
+            from None
 
 
 def _cache_env() -> dict:
@@ -598,7 +665,8 @@ def run_montecarlo(base: Scenario, controllers=("ismc", "diarc", *LEARNING), run
                    path: str = "auto", startup_blend: bool = True,
                    startup_time: float = STARTUP_TIME, iterations: int = 2,
                    law: LearningLaw | str | None = None, larc_base="diarc",
-                   ilc: LearningLaw | None = None) -> MonteCarloResult:
+                   ilc: LearningLaw | None = None, journal=None, resume: bool = False,
+                   log=None) -> MonteCarloResult:
     """Run ``controllers`` on ``runs`` random samples of ``base``.
 
     Parameters
@@ -640,11 +708,28 @@ def run_montecarlo(base: Scenario, controllers=("ismc", "diarc", *LEARNING), run
         also a column, that column's run is the learning's trial 0.
     ilc : LearningLaw, optional
         Deprecated spelling of ``law`` (0.2).
+    journal : str or Path, optional
+        A study journal (:mod:`auvctl.journal`): each finished sample is appended to it, on
+        disk before it counts as done, so a stopped study keeps its work.
+    resume : bool
+        With ``journal``: take the samples already in it (the journal must be of the same
+        study: scenario, laws, learning, blend, seed, path, auvctl version) and run only the
+        others. The result is the one of an uninterrupted study.
+    log : callable(str), optional
+        Receives a line when a lost worker's samples are resubmitted.
 
     Returns
     -------
     MonteCarloResult
-        Identical for any ``workers`` or scheduler given the same arguments on one machine.
+        Identical for any ``workers`` or scheduler given the same arguments on one machine,
+        and after ``resume``.
+
+    Raises
+    ------
+    StudyStopped
+        Workers were lost more often than :data:`auvctl.workers.MAX_ATTEMPTS` on one sample,
+        a Dask cluster had no worker for :data:`auvctl.workers.WORKERLESS_WAIT` s, or its
+        scheduler was lost; the message counts the samples finished (kept in ``journal``).
     """
     if not isinstance(base, Scenario):
         raise FieldError("base", type(base).__name__, "must be a Scenario", "run_montecarlo")
@@ -693,6 +778,11 @@ def run_montecarlo(base: Scenario, controllers=("ismc", "diarc", *LEARNING), run
         raise FieldError("scheduler", scheduler, "must be an address like 'tcp://HOST:PORT'")
     if progress is not None and not callable(progress):
         raise FieldError("progress", progress, "must be callable(done, total) or None")
+    if log is not None and not callable(log):
+        raise FieldError("log", log, "must be callable(str) or None")
+    resume = check_bool(resume, "resume")
+    if resume and journal is None:
+        raise FieldError("resume", resume, "needs journal= (the file of the study to resume)")
 
     plan = {"laws": laws, "learning": lrn, "startup_time": T}
     columns = []
@@ -701,74 +791,35 @@ def run_montecarlo(base: Scenario, controllers=("ismc", "diarc", *LEARNING), run
             columns += [col.key for col in lrn["columns"]]
         else:
             columns.append(ctrl_mod.make(c).name)
-    n_phase = len(base.disturbance.phase)
-    draws = _Draws(seed, runs, n_phase)     # generated as they are used, not up front
     records: list = [None] * runs
     done = 0
     t0 = time.perf_counter()
-
-    def _got(rec):
-        nonlocal done
-        records[rec["draws"]["sample"]] = rec
-        done += 1
-        if progress is not None:
-            progress(done, runs)
-
-    info: dict = {"seed_rule": "numpy.random.default_rng([seed, sample])", "path": path,
-                  "startup_blend": T,
-                  "learning": None if lrn is None else {
-                      "base": lrn["base"].name, "iterations": lrn["iterations"],
-                      "method": lrn["law"].name or type(lrn["law"]).__name__,
-                      "ilc": lrn["law"].to_dict(), "trial0_is": lrn["reuse"]}}
-    if scheduler is not None:
-        info.update(backend="dask", scheduler=scheduler if isinstance(scheduler, str)
-                    else getattr(scheduler, "scheduler_info", lambda: {})().get("address"))
-        _run_dask(scheduler, _payload(base, plan), draws, path, _got)
-    else:
-        t_warm = time.perf_counter()
-        compile_infos = _warm_cache(base, plan, path)
-        info.update(backend="local", workers=workers,
-                    warm_cache_s=time.perf_counter() - t_warm,
-                    compile=[{k: ci.get(k) for k in ("path", "compile_s", "cached", "so")}
-                             for ci in compile_infos])
-        if workers == 1:
-            for d in draws:
-                _got(_run_sample(base, d, plan, path))
-        else:
-            payload = _payload(base, plan)
-            with ProcessPoolExecutor(max_workers=min(workers, runs), mp_context=_mp_context(),
-                                     initializer=_init_worker,
-                                     initargs=(payload, _cache_env(), path)) as pool:
-                futs = [pool.submit(_pool_task, payload, d, path) for d in draws]
-                try:
-                    for fut in as_completed(futs):
-                        _got(fut.result())
-                except BaseException:
-                    for fut in futs:       # do not wait for the rest of a failed study
-                        fut.cancel()
-                    raise
+    with contextlib.ExitStack() as stack:
+        client = scheduler
+        if scheduler is not None:
+            stack.enter_context(workers_mod.quiet_dask())
+        if isinstance(scheduler, str):     # reached now: a bad address writes nothing
+            client = workers_mod.connect(scheduler)
+            stack.callback(workers_mod.disconnect, client)
+        book = None
+        if journal is not None:
+            book = stack.enter_context(Journal(journal, _identity(base, plan, seed, path),
+                                               resume=resume))
+            for i, rec in book.records.items():
+                if i < runs:
+                    records[i] = rec
+                    done += 1
+            if done and progress is not None:
+                progress(done, runs)
+        info = _execute(base, plan, runs, seed, path, workers, client, records, book, done,
+                        progress, log)
+        info["learning"] = None if lrn is None else {
+            "base": lrn["base"].name, "iterations": lrn["iterations"],
+            "method": lrn["law"].name or type(lrn["law"]).__name__,
+            "ilc": lrn["law"].to_dict(), "trial0_is": lrn["reuse"]}
     info["wall_s"] = time.perf_counter() - t0
     info["samples_per_s"] = runs / info["wall_s"]
     # time from the first sample's start to the last one's end (excludes pool start-up)
     info["compute_span_s"] = (max(r["span"][1] for r in records)
                               - min(r["span"][0] for r in records))
     return _assemble(base, columns, runs, seed, records, info)
-
-
-def _run_dask(scheduler, payload, draws, path, got) -> None:
-    try:
-        from distributed import Client
-        from distributed import as_completed as dask_as_completed
-    except ImportError as exc:
-        raise ImportError("scheduler= needs dask.distributed, which is not installed; install "
-                          "it with: pip install \"dask[distributed]\" (or auvctl[dask])") from exc
-    own = isinstance(scheduler, str)
-    client = Client(scheduler) if own else scheduler
-    try:
-        pl = client.scatter(payload, broadcast=True)
-        futs = [client.submit(_dask_task, pl, d, path, pure=False) for d in draws]
-        for fut in dask_as_completed(futs):
-            got(fut.result())
-    finally:
-        if own:
-            client.close()

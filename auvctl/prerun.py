@@ -11,7 +11,11 @@ the run will use with the vehicle it runs on:
   :data:`N_TIMES` times over the run, the true plant's parameters) against the same fraction;
 * gains that name another vehicle (a gains file's ``"vehicle"``);
 * the built-in (paper) gains on a vehicle whose channel inertias Θ_surge, Θ_pitch, Θ_yaw
-  differ from the paper's (215 kg, 80 kg·m², 80 kg·m²) by more than :data:`INERTIA_RATIO`.
+  differ from the paper's (215 kg, 80 kg·m², 80 kg·m²) by more than :data:`INERTIA_RATIO`;
+* the sample time dt against :data:`DT_MEASURED`, the largest dt at which the paper's four
+  cases stay within 10 % of their dt = 0.01 s totals (measured by benchmarks/bench_dt.py:
+  within 10 % up to 0.04 s; ISMC diverges from 0.08 s). Beyond it the totals, and from
+  0.08 s the divergence verdict, are no longer the paper's.
 
 Why half the limit: the input must also carry the vehicle's drag at cruise, the commanded
 acceleration and the feedback; a disturbance (or the bound the robust term assumes, which
@@ -38,6 +42,8 @@ from .vehicles import PAPER
 
 DISTURBANCE_FRACTION = 0.5   # D_max and the disturbance's peak: at most this × the limit
 INERTIA_RATIO = 2.0          # the paper's gains on inertias beyond this ratio (either way)
+DT_MEASURED = 0.04           # s: largest dt within 10 % of the dt = 0.01 s totals (bench_dt)
+DT_DIVERGES = 0.08           # s: from this dt ISMC diverges on the paper's cases (bench_dt)
 N_TIMES = 2001               # times at which the disturbance is evaluated along the reference
 ACTUATED = ("surge", "pitch", "yaw")
 DOC = 'docs/vehicles.md, "Gains and disturbance for a new vehicle"'
@@ -157,10 +163,23 @@ def check(scenario, laws, gains: dict | None, source: str | None, disturbance: s
                       f"{DISTURBANCE_FRACTION:g} × the input limits {_g(limits)} in "
                       f"{_channels(over)} (give --disturbance one sized for this vehicle, "
                       "or declare one in the model file)"))
+    dt = float(scenario.dt)          # last: a gains or disturbance finding leads the line
+    if dt > DT_MEASURED * (1 + 1e-9):
+        found.append(("dt", dt, dt_text(dt)))
     if not found:
         return None
     field, value, first = found[0]
     rest = [text if (f, v) == (field, value) else
             f"{'--' + f + ' ' if f != field else ''}{v}: {text}" for f, v, text in found[1:]]
-    return SetupWarning(field, value, "; ".join([first, *rest]) + f"; see {DOC}",
-                        "RunSpec.build")
+    doc = "" if field == "dt" and not rest else f"; see {DOC}"
+    return SetupWarning(field, value, "; ".join([first, *rest]) + doc, "RunSpec.build")
+
+
+def dt_text(dt: float) -> str:
+    """The finding on a sample time above :data:`DT_MEASURED` (what changes, the figures)."""
+    worse = (f"; from {DT_DIVERGES:g} s ISMC diverges on them" if dt < DT_DIVERGES else
+             f"; at {DT_DIVERGES:g} s and above ISMC diverges on them")
+    return (f"above {DT_MEASURED:g} s the totals change: {DT_MEASURED:g} s is the largest dt "
+            f"at which the paper's four cases stay within 10 % of their dt = 0.01 s totals"
+            f"{worse} (measured by benchmarks/bench_dt.py; give --dt {DT_MEASURED:g} or less "
+            "for results comparable with the paper's)")

@@ -110,8 +110,9 @@ FIELD_DOC = {
                 "compiled, vm; results are the same, only speed differs",
     "iterations": "learning trials of larc after trial 0 (a positive integer)",
     "base": "base dynamics law of larc: diarc (the paper's LARC) or ismc",
-    "ilc_gains": "learning gains L along,cross,vertical, each in (0, 1] (Eq. 4; laws with "
-                 "per-axis gains only; default the law's)",
+    "ilc_gains": "learning gains L along,cross,vertical, each > 0 (Eq. 4; laws with "
+                 "per-axis gains only; default the law's). The paper assumes (0, 1]; whether "
+                 "a larger gain converges is for auvctl ilc-check to say",
     "ilc_cutoff": "cut-off of the zero-phase Butterworth Q filter, Hz (below 1/(2 dt); "
                   "default the law's)",
     "ilc_window": "start-up taper t0,t1 in s: nothing is learned before t0 (default the law's)",

@@ -76,6 +76,8 @@ API_MODULES: list[tuple[str, str]] = [
     ("auvctl.learning.gradient", "adjoint learning on the belief trial map"),
     ("auvctl.learning.design", "the model-based filter chosen by the certificate"),
     ("auvctl.montecarlo", "Monte Carlo comparisons"),
+    ("auvctl.workers", "samples on workers that may be lost: bounded windows, resubmission"),
+    ("auvctl.journal", "a study's journal: finished samples on disk, for --resume"),
     ("auvctl.paper", "the paper's cases and published numbers"),
     ("auvctl.reproduce", "the paper's four cases"),
     # presentation

@@ -511,7 +511,7 @@ def test_strict_after_run_verdicts_are_exit_1(capsys, tmp_path):
     gust = tmp_path / "sway.py"
     gust.write_text(SWAY_PY)
     args = ["simulate", "--disturbance", f"{gust}:gust", "--controller", "diarc",
-            "--duration", "110", "--dt", "0.05", "--sim-path", "vm", "--quiet"]
+            "--duration", "110", "--dt", "0.04", "--sim-path", "vm", "--quiet"]
     code, out, err = run(capsys, *args)
     assert code == 0 and "Metrics" in out
     assert "auvctl simulate: warning: diarc: bound on v violated after t = 100 s" in err
@@ -527,7 +527,7 @@ def test_strict_after_run_verdicts_are_exit_1(capsys, tmp_path):
 def test_model_default_gains_are_used_and_recorded(capsys, tmp_path):
     out_dir = tmp_path / "remus"
     code, _, err = run(capsys, "simulate", "--model", REMUS, "--controller", "diarc", *FAST,
-                       "--strict", "--out", out_dir, "--json")
+                       "--dt", "0.04", "--strict", "--out", out_dir, "--json")
     assert code == 0, err
     assert "note: gains: the model file's (remus100_gains.json)" in err
     assert "warning" not in err
@@ -697,8 +697,9 @@ def test_full_keeps_every_sample_and_refuses_log_dt(capsys, tmp_path):
     assert code == 0, err
     ds = files.read_dataset(out / files.TIMESERIES_FILE)
     assert ds.sizes["time"] == 400 and ds.attrs["log_every"] == 1
-    code, _, err = run(capsys, "simulate", *OUT_SHORT, "--full", "--log-dt", "0.1",
-                       "--out", tmp_path / "x")
+    # --dt 0.025: no pre-run dt warning (auvctl.prerun.DT_MEASURED) beside the one error
+    code, _, err = run(capsys, "simulate", *OUT_SHORT, "--dt", "0.025", "--full", "--log-dt",
+                       "0.1", "--out", tmp_path / "x")
     assert code == 2 and err.count("\n") == 1 and "--log-dt" in err and "--full" in err
     assert not (tmp_path / "x").exists()
 

@@ -47,9 +47,15 @@ def _t(n=20000, dt=DT):
 
 # ------------------------------------------------------------------ configuration
 
+def test_a_gain_above_one_is_accepted():
+    """Whether L = 1.9 converges is the certificate's question, not a range check."""
+    assert SerialILC(gains=(1.9, 1.9, 1.9)).gains == (1.9, 1.9, 1.9)
+
+
 @pytest.mark.parametrize("kw, field", [
-    ({"gains": (0.4, 1.5, 0.3)}, r"SerialILC\.gains: \(0\.4, 1\.5, 0\.3\): each must be in "
-                                 r"\(0, 1\]"),
+    ({"gains": (0.4, -1.5, 0.3)}, r"SerialILC\.gains: \(0\.4, -1\.5, 0\.3\): each must be a "
+                                  r"finite number > 0"),
+    ({"gains": (0.4, float("inf"), 0.3)}, r"SerialILC\.gains"),
     ({"gains": (0.0, 0.4, 0.3)}, r"SerialILC\.gains"),
     ({"gains": (0.4, 0.4)}, r"SerialILC\.gains"),
     ({"cutoff_hz": -1.0}, r"SerialILC\.cutoff_hz"),

@@ -47,10 +47,40 @@ def _one_error_line(capsys, flag):
     return lines[0]
 
 
-def test_iterations_10000_refused_before_simulating(machine, no_simulation, capsys):
-    assert main(["simulate", "--controller", "larc", "--iterations", "10000"]) == 2
+def test_iterations_10000_keeping_every_trial_refused(machine, no_simulation, capsys):
+    assert main(["simulate", "--controller", "larc", "--iterations", "10000",
+                 "--keep-trials", "all"]) == 2
     line = _one_error_line(capsys, "--iterations")
     assert "480 GB" in line and "1e9 steps" in line
+
+
+def test_iterations_10000_runs_in_bounded_memory(machine, monkeypatch, capsys):
+    # kept trials bounded (learn's keep_trials): the plan is below 2 GB and the run starts
+    # (stopped here at its first trial); time still follows the iterations
+    seen = {}
+
+    def first_trial(*a, **k):
+        seen.update(k)
+        raise KeyboardInterrupt
+    import auvctl.cli.simulate as cli_sim
+    monkeypatch.setattr(cli_sim, "learn", first_trial)
+    assert main(["simulate", "--controller", "larc", "--iterations", "10000"]) == 130
+    assert seen["keep_trials"] == 10
+    plan = [ln for ln in capsys.readouterr().err.splitlines() if ": plan: " in ln]
+    assert plan == ["auvctl simulate: plan: 1e9 steps, ≈ 33 min, ≈ 758 MB"]
+
+
+def test_learning_estimate_follows_retention():
+    n = 100_001
+    few, many = (budget.estimate_runs(n, runs, kept=10) for runs in (101, 10_001))
+    assert (few.steps, many.steps) == (101 * n, 10_001 * n)
+    assert many.seconds == pytest.approx(99.02 * few.seconds, rel=1e-3)
+    # memory: ten trials' series plus the one running, and a record per trial not kept
+    assert many.bytes == (budget.BASE_BYTES + 11 * n * budget.BYTES_PER_STEP
+                          + 9_991 * budget.BYTES_PER_RECORD)
+    assert many.bytes - few.bytes == 9_900 * budget.BYTES_PER_RECORD < 0.1 * GB
+    assert many.bytes < 2 * GB
+    assert budget.estimate_runs(n, 3, kept=10).bytes == budget.estimate_runs(n, 3).bytes
 
 
 def test_long_duration_refused_names_duration(machine, no_simulation, capsys):

@@ -82,7 +82,8 @@ def test_simulator_records_divergence(push_file):
 
 
 def test_simulate_table_shows_divergence_and_strict_exits_1(push_file, capsys):
-    code = main(OFF_PATH + ["--disturbance", push_file, "--strict"])
+    # --dt 0.04: at 0.1 s the pre-run dt warning (auvctl.prerun.DT_MEASURED) is exit 2
+    code = main(OFF_PATH + ["--dt", "0.04", "--disturbance", push_file, "--strict"])
     out, err = capsys.readouterr()
     assert code == 1
     assert "ISMC: DIVERGED at t = " in out
@@ -98,7 +99,7 @@ def test_divergence_is_a_warning_without_strict(push_file, capsys):
 
 
 def test_on_path_run_has_no_divergence(capsys):
-    code = main(["simulate", "--controller", "diarc", "--duration", "110", "--dt", "0.05",
+    code = main(["simulate", "--controller", "diarc", "--duration", "110", "--dt", "0.04",
                  "--sim-path", "vm", "--strict", "--disturbance", "none"])
     out, err = capsys.readouterr()
     assert "DIVERGED" not in out + err

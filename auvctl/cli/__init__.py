@@ -1,6 +1,7 @@
 """The ``auvctl`` command: one module per subcommand; the only place that parses arguments.
 
-Exit codes: 0 success; 1 a simulation failed or an output could not be written; 2 bad input
+Exit codes: 0 success; 1 a simulation failed or an output could not be written (one line
+``auvctl <command>: error: FILE: cannot write: reason``); 2 bad input
 (one line on stderr: ``auvctl <command>: error: --flag: <value>: <why>``), 130 interrupted.
 Set ``AUVCTL_DEBUG=1`` for a traceback on an internal error.
 """
@@ -15,6 +16,7 @@ import traceback
 from .._version import __version__
 from ..compiled import CompileError
 from ..errors import FieldError
+from ..files import WriteError
 from ..simulator import SimulationError
 from . import (
     bench,
@@ -71,6 +73,13 @@ def main(argv=None) -> int:
         return 2
     except SimulationError as exc:
         print(f"auvctl {command}: simulation failed: {one_line(exc)}", file=err)
+        return 1
+    except WriteError as exc:          # FILE: cannot write: reason (full disk, permission)
+        print(error_message(command, str(exc)), file=err)
+        return 1
+    except OSError as exc:             # any other file failure: name the file and reason
+        where = f"{exc.filename}: " if getattr(exc, "filename", None) else ""
+        print(error_message(command, f"{where}{exc.strerror or exc}"), file=err)
         return 1
     except CompileError as exc:
         print(f"auvctl {command}: error: --sim-path: compiled: {one_line(exc)}", file=err)

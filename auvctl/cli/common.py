@@ -9,6 +9,7 @@ Error style (one line on stderr, exit status 2)::
 from __future__ import annotations
 
 import argparse
+import functools
 import os
 import re
 import sys
@@ -33,7 +34,8 @@ FLAGS = {
     "startup_time": "--startup-time", "log_dt": "--log-dt",
     # study and output options
     "runs": "--runs", "workers": "--workers", "scheduler": "--scheduler", "cases": "--cases",
-    "out": "--out", "config": "--config",
+    "out": "--out", "config": "--config", "resume": "--resume", "trust_config": "--trust-config",
+    "keep_trials": "--keep-trials",
 }
 METAVARS = {
     "trajectory": "{combined,helical,FILE.py:FUNC}", "disturbance": "{none,1,2,model,FILE.py:FUNC}",
@@ -190,6 +192,38 @@ def check_out_dir(out: str) -> Path:
         raise FieldError("out", out, f"cannot be created or written (no write permission in "
                          f"{str(anc)!r})")
     return path
+
+
+def write_message(command: str, exc) -> str:
+    """``auvctl <command>: error: FILE: cannot write: reason`` (a failed write, exit 1)."""
+    return error_message(command, str(exc))
+
+
+def locks_out(command: str, field: str = "out", attr: str = "out", create: bool = True):
+    """Decorate a command's ``run(args)``: the output folder ``args.<attr>`` (when given) is
+    checked (:func:`check_out_dir`) and held for the whole command
+    (:func:`auvctl.files.folder_lock`: a folder another run is writing is refused, exit 2,
+    naming it and that run's pid), and a failed write (:class:`auvctl.files.WriteError`)
+    is one line, exit 1. One line to adopt: ``@locks_out(NAME)`` above ``def run``.
+    With ``create=False`` (``auvctl plot DIR``) a folder is held only if it exists, and is
+    not checked here (the command refuses a missing one itself)."""
+    def decorate(run):
+        @functools.wraps(run)
+        def locked(args):
+            from .. import files
+
+            out = getattr(args, attr, None)
+            try:
+                if out is None or (not create and not Path(out).expanduser().is_dir()):
+                    return run(args)
+                path = check_out_dir(out) if create else Path(out).expanduser()
+                with files.folder_lock(path, field):
+                    return run(args)
+            except files.WriteError as exc:
+                print(write_message(command, exc), file=sys.stderr)
+                return 1
+        return locked
+    return decorate
 
 
 def use_agg() -> None:

@@ -8,23 +8,31 @@ LARC-2: two learning trials on DIARC per sample), and the start-up blend on
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import sys
+from pathlib import Path
 
 from .. import _deprecations, budget, files
 from ..errors import FieldError
 from ..montecarlo import (
     DIVERGED_AFTER,
     DIVERGED_M,
+    StudyStopped,
     run_montecarlo,
 )
 from ..report import montecarlo_lines, table
-from ..spec import FIELD_DOC, LEARNING, RunSpec
+from ..spec import FIELD_DOC, LEARNING, RunSpec, untrusted_config_files
+from ..workers import connect, disconnect, silence_dask
 from .common import (
+    FLAGS,
     Progress,
     add_output_arguments,
     add_run_arguments,
     check_out_dir,
+    given_fields,
+    locks_out,
+    one_line,
     print_warnings,
     report_verdicts,
     spec_from_args,
@@ -41,6 +49,9 @@ BASE_FIELDS = tuple(f for f in RunSpec.fields() if f not in PER_SAMPLE)
 # The study's own defaults on top of RunSpec's (shown in --help).
 DEFAULTS = RunSpec(controller=("ismc", "diarc", *LEARNING), iterations=2, startup_blend=True)
 WIDTH = 100        # the printed summary fits this many columns
+STUDY_FILE = "montecarlo_study.json"       # the study as started: spec, runs, seed
+JOURNAL_FILE = "montecarlo_journal.jsonl"  # every finished sample (auvctl.journal)
+DEFAULT_RUNS, DEFAULT_SEED = "100", "0"
 
 
 def register(sub) -> None:
@@ -58,10 +69,22 @@ def register(sub) -> None:
     add_run_arguments(p, BASE_FIELDS)
     _show_study_defaults(p)
     p.add_argument("--path", dest="old_path", default=None, help=argparse.SUPPRESS)
-    p.add_argument("--runs", default="100",
+    p.add_argument("--runs", default=None,
                    help="number of samples (default 100; a study whose result cannot fit "
-                        "this machine's memory is refused before it starts)")
-    p.add_argument("--seed", default="0", help="study seed (default 0)")
+                        "this machine's memory is refused before it starts; with --resume, "
+                        "the study's own unless given: sample i is the same in a study of "
+                        "any size)")
+    p.add_argument("--seed", default=None, help="study seed (default 0)")
+    p.add_argument("--resume", default=None, metavar="DIR",
+                   help=f"continue the study a montecarlo --out DIR started (it keeps every "
+                        f"finished sample in DIR/{JOURNAL_FILE} as it goes): runs only the "
+                        "samples its journal lacks and writes the outputs into DIR, the same "
+                        "numbers as an uninterrupted run. Only --runs, --workers, "
+                        "--scheduler, --json, --quiet and --trust-config may be added")
+    p.add_argument("--trust-config", action="store_true",
+                   help=f"with --resume, run the Python files DIR/{STUDY_FILE} names even "
+                        "when their SHA-256 differs from the recorded one (default: refuse; "
+                        "see docs/security.md)")
     p.add_argument("--workers", default=None,
                    help="local worker processes (default: all available cores)")
     p.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT",
@@ -69,7 +92,10 @@ def register(sub) -> None:
                         "pip install 'auvctl[dask]' here and on every worker machine). Start "
                         "the scheduler with 'dask scheduler' (it listens on port 8786) and one "
                         "or more workers with 'dask worker tcp://HOST:8786', then pass "
-                        "--scheduler tcp://HOST:8786 (--workers is then ignored)")
+                        "--scheduler tcp://HOST:8786 (--workers is then ignored). A worker "
+                        "that dies has its samples resubmitted (at most 3 tries a sample); "
+                        "with no worker for 60 s, or the scheduler lost, the study stops "
+                        "(exit 1) and --resume continues it")
     add_output_arguments(p, "folder for montecarlo.json, montecarlo_samples.csv and "
                             "montecarlo_box.png (auvctl plot DIR redraws the box plot from "
                             "the samples)")
@@ -103,16 +129,95 @@ def _default_workers() -> int:
         return os.cpu_count() or 1
 
 
+def _resumed(args: argparse.Namespace) -> tuple:
+    """(spec, runs, seed, folder) of the study ``--resume DIR`` continues."""
+    given = [FLAGS[f] for f in given_fields(args) if f in BASE_FIELDS] + [
+        flag for flag, v in (("--seed", args.seed), ("--out", args.out)) if v is not None]
+    if given:
+        raise FieldError("resume", args.resume, f"cannot be combined with {', '.join(given)} "
+                         "(the study fixes them; only --runs, --workers, --scheduler, --json, "
+                         "--quiet and --trust-config may be added)")
+    folder = check_out_dir(args.resume)
+    path = folder / STUDY_FILE
+    if not path.is_file():
+        raise FieldError("resume", args.resume, f"holds no {STUDY_FILE} (a study started by "
+                         "auvctl montecarlo --out DIR writes it first)")
+    _check_trust(args, path)
+    try:
+        cfg = files.load_config(path)
+    except FieldError as exc:
+        raise FieldError("resume", str(path), exc.why) from None
+    study = cfg.get("montecarlo") or {}
+    try:
+        runs = _int("runs", args.runs, 1) if args.runs is not None else int(study["runs"])
+        seed = int(study["seed"])
+    except (KeyError, TypeError, ValueError):
+        raise FieldError("resume", str(path), "has no valid 'montecarlo' record (runs, "
+                         "seed)") from None
+    return cfg["spec"], runs, seed, folder
+
+
+def _check_trust(args, path: Path) -> None:
+    """Refuse a study file that names a Python file whose SHA-256 is not the recorded one
+    (resuming would execute it), unless --trust-config. Imports nothing."""
+    try:
+        raw = json.loads(path.read_text("utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError, RecursionError):
+        return                         # files.load_config says what is wrong with it
+    for field, file, why in untrusted_config_files(raw):
+        flag = "--" + field.replace("_", "-")
+        if not args.trust_config:
+            raise FieldError("resume", str(path), f"names {file!r} ({flag}), which would be "
+                             f"executed, but {why}; check the file and pass --trust-config to "
+                             "run it anyway")
+        print(f"auvctl {NAME}: note: --trust-config: executing {file!r} ({flag}): {why}",
+              file=sys.stderr)
+
+
+def _connect(address: str):
+    """A client on the scheduler. Dask's own log lines are off for the rest of the command
+    (its client logs a lost scheduler as a traceback, until closed): the command says what
+    happens to its cluster in one line."""
+    silence_dask()
+    try:
+        return connect(address)
+    except ImportError as exc:
+        raise FieldError("scheduler", address, str(exc).splitlines()[0]) from None
+
+
+def _start_study(out_dir: Path, spec: RunSpec, built, runs: int, seed: int) -> None:
+    """The study file, written before the first sample (``--resume`` reads it)."""
+    journal = out_dir / JOURNAL_FILE
+    if journal.exists():
+        print(f"auvctl {NAME}: note: {journal}: replacing the journal of an earlier study "
+              "(--resume DIR continues a study instead)", file=sys.stderr)
+    cfg = files.make_config(spec, files=built.files, command=NAME,
+                            extra={"montecarlo": {"runs": runs, "seed": seed}})
+    out_dir.mkdir(parents=True, exist_ok=True)
+    # an earlier study's outputs go first (its manifest first): the folder reads as
+    # incomplete until this study's montecarlo.json is written last
+    files.start_folder(out_dir, files.MONTECARLO_FILE, files.MONTECARLO_OUTPUTS)
+    files.atomic_write_text(out_dir / STUDY_FILE, files.to_json(cfg))
+
+
+@locks_out(NAME)
+@locks_out(NAME, field="resume", attr="resume", create=False)
 def run(args: argparse.Namespace) -> int:
     if args.old_path is not None:
         raise FieldError("--path", args.old_path,
                          _deprecations.removed_message("auvctl montecarlo --path"))
-    spec = spec_from_args(args, DEFAULTS)
-    runs, seed = _int("runs", args.runs, 1), _int("seed", args.seed, 0)
+    if args.trust_config and args.resume is None:
+        raise FieldError("trust_config", True, "only applies with --resume DIR")
+    if args.resume is not None:
+        spec, runs, seed, out_dir = _resumed(args)
+    else:
+        spec = spec_from_args(args, DEFAULTS)
+        runs = _int("runs", args.runs if args.runs is not None else DEFAULT_RUNS, 1)
+        seed = _int("seed", args.seed if args.seed is not None else DEFAULT_SEED, 0)
+        out_dir = check_out_dir(args.out) if args.out is not None else None
     workers = _int("workers", args.workers, 1) if args.workers is not None else _default_workers()
     if args.scheduler is not None and "://" not in args.scheduler:
         raise FieldError("scheduler", args.scheduler, "must look like tcp://HOST:PORT")
-    out_dir = check_out_dir(args.out) if args.out is not None else None
     built = spec.build()
     print_warnings(NAME, built)
     controllers = [built.spec.controller[k] if built.learns(k) else law
@@ -124,20 +229,38 @@ def run(args: argparse.Namespace) -> int:
     per = len(built.laws) - n_learn + n_learn * (spec.iterations + 1)
     est = budget.estimate_study(built.scenario.n_steps, runs, per, cols,
                                 1 if args.scheduler else workers, spec.sim_path)
-    budget.check_fits(est, "runs", args.runs)
+    budget.check_fits(est, "runs", runs)
     if est.long and not args.quiet:
         print(f"auvctl {NAME}: plan: {est.plan()}", file=sys.stderr)
+    # a scheduler is reached before any file is written (a bad address is bad input)
+    client = None if args.scheduler is None else _connect(args.scheduler)
+    if out_dir is not None and args.resume is None:
+        _start_study(out_dir, spec, built, runs, seed)
     bar = Progress(NAME, runs, unit="sample", quiet=args.quiet)
     try:
         res = run_montecarlo(built.scenario, controllers, runs=runs, seed=seed, workers=workers,
-                             scheduler=args.scheduler, progress=bar, path=spec.sim_path,
+                             scheduler=client, progress=bar, path=spec.sim_path,
                              startup_blend=spec.startup_blend, startup_time=spec.startup_time,
                              iterations=spec.iterations, law=spec.learning_law(),
-                             larc_base=larc_base)
+                             larc_base=larc_base,
+                             journal=None if out_dir is None else out_dir / JOURNAL_FILE,
+                             resume=args.resume is not None,
+                             log=lambda text: print(f"auvctl {NAME}: note: {text}",
+                                                    file=sys.stderr))
     except ImportError as exc:
         raise FieldError("scheduler", args.scheduler, str(exc).splitlines()[0]) from None
+    except StudyStopped as exc:
+        again = (f"; continue it with: auvctl montecarlo --resume {out_dir}" if out_dir
+                 else "; with --out DIR the finished samples are kept for --resume")
+        print(f"auvctl {NAME}: error: study stopped: {one_line(exc)}{again}", file=sys.stderr)
+        return 1
     finally:
         wall = bar.close()
+        if client is not None:
+            disconnect(client)
+    if res.info.get("resumed") and not args.quiet:
+        print(f"auvctl {NAME}: resumed: {res.info['resumed']} of {runs} samples from "
+              f"{out_dir / JOURNAL_FILE}", file=sys.stderr)
     if not args.quiet:
         print(f"auvctl {NAME}: {runs} samples in {wall:.1f} s", file=sys.stderr)
     # the spec as resolved: the gains, disturbance and model file the study used
@@ -145,11 +268,8 @@ def run(args: argparse.Namespace) -> int:
     written = None
     if out_dir is not None:
         use_agg()
-        try:
-            written = files.write_montecarlo(res, out_dir, extra)
-        except OSError as exc:
-            print(f"auvctl {NAME}: error: --out: {out_dir}: cannot write: {exc}", file=sys.stderr)
-            return 1
+        extra["study"] = {"file": STUDY_FILE, "journal": JOURNAL_FILE}
+        written = files.write_montecarlo(res, out_dir, extra)     # WriteError: exit 1
     if args.json:
         doc = {"runs": res.run_records(), **res.to_dict(), **extra}
         if written:

@@ -4,12 +4,20 @@ figures, the learning curves and the ILC certificate.
 Output folder (``--out DIR``)::
 
     tables.md, tables.json        Tables 1–4, ours beside the paper's, with the ratios
-    summary.txt, summary.json     the printed summary; every run as simulate --json gives it
+    summary.txt                   the printed summary
+    summary.json                  every run as simulate --json gives it, and "outputs" (the
+                                  case folders and files of this run); the manifest, written
+                                  last: a folder without it is incomplete
     ilc_certificate.nc/.json/.png the serial-ILC convergence certificate (cached on disk)
     <case>/                       timeseries.nc (controller × iteration × time, every
                                   LOG_EVERY-th sample unless --full), figNN_*.png (the
                                   paper's Figures 3–18), learning_curve.png, metrics.json,
-                                  config.json
+                                  config.json (the case's manifest, last)
+
+While it runs the folder holds .auvctl.lock (the pid): a second run into it is refused (exit
+2). Re-running into a folder replaces the earlier run: its files (and the case folders of
+cases not run now) are removed before the first new file is written; other files are kept.
+A failed write is one line naming the file, exit 1.
 """
 
 from __future__ import annotations
@@ -28,6 +36,7 @@ from .common import (
     Progress,
     add_output_arguments,
     check_out_dir,
+    locks_out,
     print_warnings,
     report_verdicts,
     use_agg,
@@ -62,7 +71,9 @@ def register(sub) -> None:
                         "cached on disk after that)")
     p.add_argument("--strict", action="store_true",
                    help=FIELD_DOC["strict"] + " (the paper's cases have no pre-run warning)")
-    add_output_arguments(p, "write the tables, figures and one folder per case here")
+    add_output_arguments(p, "write the tables, figures and one folder per case here (an "
+                            "earlier run's files there are replaced, summary.json written "
+                            "last; a folder another run is writing is refused)")
     p.set_defaults(func=run)
 
 
@@ -77,6 +88,7 @@ def _cases(text: str) -> tuple:
     return names
 
 
+@locks_out(NAME)
 def run(args: argparse.Namespace) -> int:
     spec = RunSpec(controller=RunSpec.parse("controller", args.controller),
                    iterations=PAPER_ITERATIONS, strict=args.strict)
@@ -101,7 +113,8 @@ def run(args: argparse.Namespace) -> int:
 
     if out_dir is not None:
         use_agg()
-    runs, case_docs, docs, written = [], [], {}, []
+    runs, case_docs, docs, written, root = [], [], {}, [], []   # root: its files written
+    started = False
     try:
         todo = iter_cases(laws, cases, progress=progress, ilc=spec.learning_law(),
                           base=spec.base, log_every=every)
@@ -122,6 +135,9 @@ def run(args: argparse.Namespace) -> int:
             key, doc = table_doc(sc.name, results)
             docs[key] = doc
             if out_dir is not None:
+                if not started:       # the first write: the earlier run's files go first
+                    files.start_reproduce_folder(out_dir, cases)
+                    started = True
                 bar.set_label(f"writing {sc.name}")
                 cfg = files.make_config(case_spec, results, command=NAME,
                                         extra={"log_every": every,
@@ -139,9 +155,9 @@ def run(args: argparse.Namespace) -> int:
             bar.set_label("ILC certificate")
             bar.bar.refresh()
             cert, source = files.cached_certificate()
-            files.write_netcdf(Path(out_dir) / files.CERTIFICATE_FILE,
-                               files.certificate_layout(cert))
-            written += files.write_payloads(out_dir, [
+            root.append(files.write_netcdf(Path(out_dir) / files.CERTIFICATE_FILE,
+                                           files.certificate_layout(cert)))
+            root += files.write_payloads(out_dir, [
                 ("ilc_certificate.json", files.to_json(cert.to_dict(), indent=1) + "\n")]
                 + files.figure_payloads(files.certificate_figures(cert), dpi=110))
             how = "read from the cache" if source == "cache" else "computed"
@@ -155,14 +171,14 @@ def run(args: argparse.Namespace) -> int:
                 else f"every {every}th sample ({every * 0.01:g} s)")
         note = (f"Time series stored at {rate}; metrics from every sample (dt = 0.01 s)."
                 + (f" {cert_note}." if cert_note else ""))
-        files.atomic_write_text(Path(out_dir) / "tables.md",
-                                tables_markdown(docs, wall_s=wall, note=note))
-        files.atomic_write_text(Path(out_dir) / "tables.json",
-                                files.to_json(docs_for_json(docs), indent=1) + "\n")
-        files.atomic_write_text(Path(out_dir) / "summary.txt", table + "\n")
-        files.atomic_write_text(Path(out_dir) / "summary.json",
-                                files.to_json({"runs": runs, "cases": case_docs}, indent=1)
-                                + "\n")
+        root += [files.atomic_write_text(Path(out_dir) / "tables.md",
+                                         tables_markdown(docs, wall_s=wall, note=note)),
+                 files.atomic_write_text(Path(out_dir) / "tables.json",
+                                         files.to_json(docs_for_json(docs), indent=1) + "\n"),
+                 files.atomic_write_text(Path(out_dir) / "summary.txt", table + "\n")]
+        # the manifest last: a folder without summary.json is incomplete (auvctl plot says so)
+        files.finish_reproduce_folder(out_dir, [*cases, *root],
+                                      {"runs": runs, "cases": case_docs})
         size = sum(p.stat().st_size for p in Path(out_dir).rglob("*") if p.is_file())
         print(f"auvctl {NAME}: wrote {len(docs)} case folders, tables.md, tables.json and "
               f"the figures to {out_dir} ({size / 1e6:.1f} MB)", file=sys.stderr)

@@ -22,7 +22,8 @@ from pathlib import Path
 
 from .. import budget, files
 from ..errors import FieldError
-from ..learning import LearningError, learn
+from ..learning import DEFAULT_KEEP_TRIALS, LearningError, learn
+from ..learning.driver import kept_count
 from ..report import format_report
 from ..simulator import simulate
 from ..spec import untrusted_config_files
@@ -35,6 +36,7 @@ from .common import (
     add_run_arguments,
     check_out_dir,
     given_fields,
+    locks_out,
     one_line,
     print_warnings,
     report_verdicts,
@@ -62,6 +64,13 @@ def register(sub) -> None:
     p.add_argument("--full", action="store_true",
                    help="with --out, store every sample of the time series (default every "
                         f"{files.STORED_DT:g} s, 4 Hz; the metrics always use every sample)")
+    p.add_argument("--keep-trials", metavar="N|all", default=None,
+                   help="learning trials whose time series are kept in memory and written "
+                        f"(default {DEFAULT_KEEP_TRIALS}: every trial of a run of up to "
+                        f"{DEFAULT_KEEP_TRIALS}, else the first and the last "
+                        f"{DEFAULT_KEEP_TRIALS // 2}; 'all': every one); the metrics of every "
+                        "trial are reported and written whatever it is, and memory does not "
+                        "grow with --iterations")
     p.add_argument("--config", metavar="FILE",
                    help="re-run a saved config.json exactly (only --out, --json and --sim-path "
                         "may be added)")
@@ -142,6 +151,32 @@ def _compare_record(cfg: dict, run) -> list:
     return warnings
 
 
+def _keep_trials(text) -> int | None:
+    """``--keep-trials``: an integer ≥ 2, or ``all`` (None: every trial)."""
+    if text is None:
+        return DEFAULT_KEEP_TRIALS
+    if str(text).strip().lower() == "all":
+        return None
+    try:
+        value = int(str(text).strip())
+    except ValueError:
+        value = None
+    if value is None or value < 2:
+        raise FieldError("keep_trials", text, "must be an integer >= 2 (trial 0 and the "
+                         "last at least) or 'all'")
+    return value
+
+
+def _verdicts(results: list, seen: dict) -> list:
+    """The after-run verdicts of ``results`` in order: a trial whose series was not kept
+    has the ones found on its series while it was in memory (``seen``)."""
+    out = []
+    for r in results:
+        kept = r.info.get("series_kept", True)
+        out += verdicts([r]) if kept else seen.get((r.controller, int(r.iteration)), [])
+    return out
+
+
 def _reused(built) -> dict:
     """{k: j}: the plain controller k that is learning controller j's base law, with the
     same gains and start-up blend and no resumed feedforward: its run is j's trial 0 bit for
@@ -171,12 +206,15 @@ def _fill_reused(results: list, slots: dict, reused: dict, learning: list, spec,
     return [r for r in results if r is not None]
 
 
+@locks_out(NAME)
 def run(args: argparse.Namespace) -> int:
     err = sys.stderr
+    keep = _keep_trials(getattr(args, "keep_trials", None))
     spec, cfg = _spec(args)
     built = spec.build()
     out_dir = check_out_dir(args.out) if args.out is not None else None
     notes = list(built.notes) + (_compare_record(cfg, built) if cfg is not None else [])
+    notes += _gain_notes(built)
     spec = built.spec
     # the start-up blend (auvctl.startup): T when applied, None when off or a paper start
     startup = blend_info(built.scenario, spec.startup_time) if spec.startup_blend else None
@@ -189,6 +227,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"auvctl {NAME}: note: {w}", file=err)
 
     sc, results, learning, failure = built.scenario, [], [], None
+    seen: dict = {}        # verdicts of each learning trial, found while its series is held
     if args.full and spec.log_dt is not None:
         raise FieldError("log_dt", spec.log_dt, "cannot be combined with --full (--full "
                          "stores every sample)")
@@ -199,11 +238,13 @@ def run(args: argparse.Namespace) -> int:
     reused, slots = _reused(built), {}
     trials = [spec.iterations + 1 if built.learns(k) else 0 if k in reused else 1
               for k in range(len(built.laws))]
-    # refused up front when it cannot fit this machine's memory (auvctl.budget)
-    est = budget.estimate_runs(sc.n_steps, sum(trials), spec.sim_path, every)
+    # refused up front when it cannot fit this machine's memory (auvctl.budget): a learning
+    # controller holds the series of the trials it keeps, the others' metrics only
+    held = [kept_count(n, keep) if built.learns(k) else n for k, n in enumerate(trials)]
+    est = budget.estimate_runs(sc.n_steps, sum(trials), spec.sim_path, every, kept=sum(held))
     # the flag named: the one further above its default (trials 2, duration 1000 s)
     many = (any(built.learns(k) for k in range(len(built.laws)))
-            and (spec.iterations + 1) / 2 > spec.duration / 1000.0)
+            and kept_count(spec.iterations + 1, keep) / 2 > spec.duration / 1000.0)
     budget.check_fits(est, "iterations" if many else "duration",
                       spec.iterations if many else spec.duration)
     if est.long and not args.quiet:
@@ -231,11 +272,13 @@ def run(args: argparse.Namespace) -> int:
             try:                              # every law through the one driver
                 res = learn(sc, **{**built.learning_arguments(k), "strict": False,
                                    "log_every": every},
-                            name=name, progress=lambda d, n, b=done: bar(b + d))
+                            name=name, progress=lambda d, n, b=done: bar(b + d),
+                            keep_trials=keep, on_trial=lambda r: seen.__setitem__(
+                                (r.controller, int(r.iteration)), verdicts([r])))
             except LearningError as exc:     # keep and write the trials already done
                 res, failure = exc.result, exc
             learning.append(res)
-            results += res.trials
+            results += res.history            # every trial: the kept ones with their series
             if failure is not None:
                 break
     finally:
@@ -251,12 +294,8 @@ def run(args: argparse.Namespace) -> int:
     if out_dir is not None:
         use_agg()
         config = files.make_config(built.spec, results, built.files, command=NAME,
-                                   extra={"startup_blend": startup})
-        try:
-            written = files.save_run(out_dir, results, config, learning=learning, every=1)
-        except OSError as exc:
-            print(f"auvctl {NAME}: error: --out: {out_dir}: cannot write: {exc}", file=err)
-            return 1
+                                   extra={"startup_blend": startup, "keep_trials": keep})
+        written = _save(out_dir, results, config, learning, summary)   # WriteError: exit 1
         print(f"auvctl {NAME}: wrote {len(written)} files to {out_dir}", file=err)
     if args.json:
         doc = {"runs": summary["runs"], "case": summary["case"], "spec": built.spec.to_dict(),
@@ -275,4 +314,24 @@ def run(args: argparse.Namespace) -> int:
               "trial(s) done are reported" + (" and written" if out_dir else "") + ")",
               file=err)
         return 1
-    return report_verdicts(NAME, verdicts(results), spec.strict)
+    return report_verdicts(NAME, _verdicts(results, seen), spec.strict)
+
+
+def _gain_notes(built) -> list:
+    """A note when a learning gain exceeds 1: outside the range the paper assumes (Eq. 4's
+    L in (0, 1]), which the certificate, not a range check, judges."""
+    if not any(built.learns(k) for k in range(len(built.laws))):
+        return []
+    gains = getattr(built.spec.learning_law(), "gains", None)
+    if gains is None or not any(float(g) > 1.0 for g in gains):
+        return []
+    text = ",".join(f"{float(g):g}" for g in gains)
+    return [f"learning gains {text}: a gain above 1 lies outside the range (0, 1] the paper "
+            f"assumes; check the design with auvctl ilc-check --ilc-gains {text}"]
+
+
+def _save(out_dir, results: list, config: dict, learning: list, summary: dict) -> list:
+    """Write the run folder: the time series of the kept runs, metrics.json with every
+    run's metrics (``summary``), config.json last."""
+    kept = [r for r in results if r.info.get("series_kept", True)]
+    return files.save_run(out_dir, kept, config, learning=learning, every=1, metrics=summary)

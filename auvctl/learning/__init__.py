@@ -33,11 +33,13 @@ from .base import (
     make_law,
 )
 from .driver import (
+    DEFAULT_KEEP_TRIALS,
     ILCResult,
     LearningError,
     SensorNoise,
     belief_scenario,
     learn,
+    metrics_only,
     phase_jitter,
     random_phases,
 )
@@ -66,4 +68,5 @@ __all__ = ["Trial", "LearningContext", "LearningLaw", "LAWS", "ENTRY_POINT_GROUP
            "law_class", "law_record", "make_law", "describe", "QFilter", "ilc_input", "taper",
            "SerialILC", "serial_update", "ModelILC", "RobustILC", "GradientILC", "ILCResult",
            "LearningError", "SensorNoise", "belief_scenario", "learn", "phase_jitter",
-           "random_phases", "Surrogate", "estimate_disturbance", "Design", "design"]
+           "random_phases", "DEFAULT_KEEP_TRIALS", "metrics_only", "Surrogate",
+           "estimate_disturbance", "Design", "design"]

@@ -4,13 +4,16 @@ Trial j runs the base law on the scenario with the held shift U_j (and its rates
 start-up blend when asked), from the same initial state with a fresh controller state; the
 law's learner then receives what the vehicle measured (:class:`~auvctl.learning.base.Trial`)
 and returns U_{j+1}. ``iterations``, sensor noise, ``strict``, ``init``, the start-up blend,
-``log_every``, the evaluation path and non-repeating trials apply to every law alike.
+``log_every``, the evaluation path and non-repeating trials apply to every law alike, and so
+does ``keep_trials``: the series of a bounded set of trials are kept (the first and the
+latest), every trial's metrics always, so memory does not grow with ``iterations``.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import time
+from collections import deque
 from dataclasses import dataclass, field
 from typing import Callable
 
@@ -28,11 +31,51 @@ from .base import LearningContext, LearningLaw, Trial, law_class, make_law
 from .filters import check_shift, ilc_input
 
 __all__ = ["learn", "run_learning", "ILCResult", "LearningError", "SensorNoise",
-           "belief_scenario", "phase_jitter", "random_phases"]
+           "belief_scenario", "phase_jitter", "random_phases", "DEFAULT_KEEP_TRIALS",
+           "check_keep_trials", "kept_count", "metrics_only"]
+
+# Trials whose series learn() keeps by default: every trial of a run of up to 10 trials
+# (the paper's 3, every study and test), else the first 5 and the last 5. Ten trials of
+# the default case (1000 s at dt = 0.01 s) at full rate are ≈ 0.5 GB, so a long request
+# stays well below 2 GB whatever its number of iterations; metrics are kept for all.
+DEFAULT_KEEP_TRIALS = 10
 
 
 def _fields(law) -> dict:
     return {f.name: getattr(law, f.name) for f in dataclasses.fields(law)}
+
+
+def check_keep_trials(keep_trials, where: str = "learn") -> int | None:
+    """``keep_trials`` validated: None (every trial) or an integer ≥ 2 (trial 0 and the
+    last at least)."""
+    if keep_trials is None:
+        return None
+    return check_int(keep_trials, "keep_trials", where, minimum=2)
+
+
+def kept_count(trials: int, keep_trials: int | None) -> int:
+    """How many of ``trials`` trials keep their series under ``keep_trials``."""
+    return int(trials) if keep_trials is None else min(int(trials), int(keep_trials))
+
+
+def metrics_only(res: SimResult) -> SimResult:
+    """``res`` without its series (0 stored samples): what a trial that is not kept leaves,
+    its metrics, violations, saturation and divergence (all from every sample)."""
+    def empty(a):
+        return np.empty((0,) + np.shape(a)[1:])
+    info = dict(res.info)
+    info.setdefault("saturation_fraction", res.saturation_fraction())
+    info.setdefault("n_steps", len(res.t))
+    info["series_kept"] = False
+    return dataclasses.replace(res, t=np.empty(0), state=empty(res.state), tau=empty(res.tau),
+                               errors=empty(res.errors), nu_d=empty(res.nu_d), internals={},
+                               info=info)
+
+
+def _every_trial(result) -> list:
+    """Every trial of a learning run (``history``; a stored run has ``trials`` only)."""
+    history = getattr(result, "history", None)
+    return list(result.trials) if history is None else history
 
 
 def belief_scenario(scenario: Scenario) -> Scenario:
@@ -98,9 +141,11 @@ class ILCResult:
     Attributes
     ----------
     trials : list of SimResult
-        Trial 0 (no feedforward, or ``init``) and each learning trial.
+        The kept trials with their series, in order: every trial (trial 0, no feedforward
+        or ``init``, and each learning trial) unless ``keep_trials`` bounded them, then the
+        first ⌊K/2⌋ and the last ⌈K/2⌉ (``info["kept_iterations"]`` lists them).
     inputs : list of (n, 9) arrays
-        The learned ILC input [U, U̇, Ü] of each trial. With a start-up blend
+        The learned ILC input [U, U̇, Ü] of each kept trial. With a start-up blend
         (``info["startup_blend"]`` = T) the held input is this plus
         :func:`auvctl.startup.blend_input` (scenario, T).
     feedforward : (n, 3)
@@ -116,7 +161,11 @@ class ILCResult:
     info : dict
         ``method`` (the law's name), ``update_s`` (seconds per update), ``notes`` (the
         learner's own record), wall time, noise, ``startup_blend``: T (s) or None,
-        ``log_every``.
+        ``log_every``, ``keep_trials`` and ``kept_iterations``.
+    history : list of SimResult
+        Every trial in order: a kept one as in :attr:`trials`, any other without its series
+        (:func:`metrics_only`: 0 samples; ``info["series_kept"]`` False) but with its
+        metrics, violations, saturation and divergence. Default: :attr:`trials`.
     """
 
     trials: list
@@ -126,6 +175,11 @@ class ILCResult:
     base: str
     scenario: Scenario
     info: dict = field(default_factory=dict)
+    history: list | None = None
+
+    def __post_init__(self) -> None:
+        if self.history is None:              # every trial kept (or built by hand)
+            object.__setattr__(self, "history", list(self.trials))
 
     @property
     def feedforward_t(self) -> np.ndarray:
@@ -135,32 +189,36 @@ class ILCResult:
 
     def __repr__(self) -> str:
         """Short: law, base, trials and their totals (the series: :meth:`to_xarray`)."""
-        its = [int(r.iteration) for r in self.trials]
-        tot = " -> ".join(f"{v:.4g}" for v in self.totals[:4]) + (
-            f" ... {self.totals[-1]:.4g}" if len(self.trials) > 4 else "")
+        its = [int(r.iteration) for r in self.history]
+        totals = self.totals
+        tot = " -> ".join(f"{v:.4g}" for v in totals[:4]) + (
+            f" ... {totals[-1]:.4g}" if len(totals) > 4 else "")
         ff = np.shape(self.feedforward)
+        kept = ("" if len(self.trials) == len(its) else
+                f", series of {len(self.trials)} kept")
         return (f"ILCResult({self.info.get('method', type(self.config).__name__)} on "
-                f"{self.base}, {self.scenario.label}: {len(self.trials)} trial(s)"
-                + (f" (iterations {its[0]}-{its[-1]})" if its else "")
+                f"{self.base}, {self.scenario.label}: {len(its)} trial(s)"
+                + (f" (iterations {its[0]}-{its[-1]}{kept})" if its else "")
                 + f", total MAE {tot or 'none'}; feedforward {'x'.join(map(str, ff))} with "
                 "feedforward_t; .to_xarray() for the series)")
 
     @property
     def totals(self) -> list:
-        """Total MAE of each trial (NaN when a trial has no metrics)."""
+        """Total MAE of every trial, kept or not (NaN when a trial has no metrics)."""
         return [r.metrics.total_mae if r.metrics is not None else float("nan")
-                for r in self.trials]
+                for r in _every_trial(self)]
 
     @property
     def totals_mse(self) -> list:
-        """Total MSE of each trial."""
+        """Total MSE of every trial."""
         return [r.metrics.total_mse if r.metrics is not None else float("nan")
-                for r in self.trials]
+                for r in _every_trial(self)]
 
     def metrics_table(self) -> list:
-        """One dict per trial: iteration, total MAE/MSE and MAE/MSE of every axis."""
+        """One dict per trial (every one, kept or not): iteration, total MAE/MSE and MAE/MSE
+        of every axis."""
         rows = []
-        for r in self.trials:
+        for r in _every_trial(self):
             row = {"iteration": r.iteration}
             m = r.metrics
             row["total_mae"] = m.total_mae if m else float("nan")
@@ -173,19 +231,22 @@ class ILCResult:
         return rows
 
     def to_xarray(self):
-        """The trials as one ``xarray.Dataset`` with a ``trial`` dimension (stored samples):
-        errors, state, τ and the learned input per trial, the metrics per trial."""
+        """The kept trials as one ``xarray.Dataset`` with a ``trial`` dimension (stored
+        samples): errors, state, τ and the learned input per trial, the metrics per trial."""
         import xarray as xr
         t = np.asarray(self.trials[0].t)
         its = [int(r.iteration) for r in self.trials]
         stack = lambda key: np.stack([np.asarray(getattr(r, key)) for r in self.trials])  # noqa: E731
+        nan = float("nan")
+        mae = [r.metrics.total_mae if r.metrics is not None else nan for r in self.trials]
+        mse = [r.metrics.total_mse if r.metrics is not None else nan for r in self.trials]
         ds = xr.Dataset(
             {"errors": (("trial", "time", "error"), stack("errors")),
              "state": (("trial", "time", "state_name"), stack("state")),
              "tau": (("trial", "time", "input"), stack("tau")),
              "ilc_input": (("trial", "time", "ilc"), np.stack(self.inputs)),
-             "total_mae": (("trial",), np.asarray(self.totals, dtype=float)),
-             "total_mse": (("trial",), np.asarray(self.totals_mse, dtype=float))},
+             "total_mae": (("trial",), np.asarray(mae, dtype=float)),
+             "total_mse": (("trial",), np.asarray(mse, dtype=float))},
             coords={"trial": its, "time": t,
                     "error": ["x_e", "y_e", "z_e", "theta_e", "psi_e"],
                     "state_name": ["x", "y", "z", "theta", "psi", "u", "v", "w", "q", "r"],
@@ -206,14 +267,45 @@ class ILCResult:
         return plots.draw("ILCResult", self, kind, **kw)
 
 
+class _Kept:
+    """The trials kept with their series as they run: the first ``head`` in order, then the
+    latest ``tail`` in a ring; a trial pushed out of the ring leaves its metrics-only record
+    in :attr:`history`, so memory holds at most ``head + tail`` series whatever the count."""
+
+    def __init__(self, total: int, keep_trials: int | None) -> None:
+        bounded = keep_trials is not None and total > keep_trials
+        self.head = keep_trials // 2 if bounded else total
+        self.ring: deque = deque(maxlen=keep_trials - self.head if bounded else 1)
+        self.first: list = []
+        self.history: list = []
+
+    def add(self, res: SimResult, u_in: np.ndarray) -> None:
+        pos = len(self.history)
+        self.history.append(res)
+        if pos < self.head:
+            self.first.append((res, u_in))
+            return
+        if len(self.ring) == self.ring.maxlen:          # the oldest of the ring goes
+            old = pos - self.ring.maxlen
+            self.history[old] = metrics_only(self.history[old])
+        self.ring.append((res, u_in))
+
+    def pairs(self) -> list:
+        return self.first + list(self.ring)
+
+
 def run_learning(scenario: Scenario, law: LearningLaw, base, iterations: int, *,
                  init=None, strict: bool = False, path: str = "auto", progress=None,
                  trial_scenario: Callable[[int], Scenario] | None = None,
                  noise: SensorNoise | None = None, name: str | None = None,
                  startup_time: float | None = None, log_every: int = 1,
-                 feedforward: bool = True, offset: np.ndarray | None = None) -> ILCResult:
+                 feedforward: bool = True, offset: np.ndarray | None = None,
+                 keep_trials: int | None = None,
+                 on_trial: Callable[[SimResult], None] | None = None) -> ILCResult:
     """The trial loop (validated arguments; :func:`learn` is the public entry). ``offset``
-    may bring the start-up blend of ``scenario`` already computed (a study that ran it)."""
+    may bring the start-up blend of ``scenario`` already computed (a study that ran it);
+    ``keep_trials`` None keeps every trial's series here (a study indexes them), and
+    ``on_trial`` sees each stored trial before it may be dropped."""
     dt, n = scenario.dt, scenario.n_steps
     base_law = ctrl_mod.make(base)
     first = 0
@@ -221,7 +313,8 @@ def run_learning(scenario: Scenario, law: LearningLaw, base, iterations: int, *,
         U = np.zeros((n, 3))
     elif isinstance(init, ILCResult):
         U = np.array(init.feedforward, dtype=float)
-        first = init.trials[-1].iteration + 1 if init.trials else 0
+        done = _every_trial(init)
+        first = done[-1].iteration + 1 if done else 0
     else:
         U = np.array(init, dtype=float)
     U = check_shift(U, "init")
@@ -230,17 +323,18 @@ def run_learning(scenario: Scenario, law: LearningLaw, base, iterations: int, *,
     if startup_time is not None:
         blend_info(scenario, startup_time)            # validates T before any trial runs
     t_all = np.arange(n) * dt
-    trials: list[SimResult] = []
-    inputs: list[np.ndarray] = []
     update_s: list[float] = []
     total = int(iterations) + 1
+    kept = _Kept(total, keep_trials)
     t_wall = time.perf_counter()
     if offset is None and startup_time is not None:
         offset = blend_input(scenario, startup_time)
     learner = law.start(LearningContext(belief_scenario(scenario), base_law, path, offset))
 
     def result(Unext):
-        return ILCResult(trials=list(trials), inputs=list(inputs), feedforward=Unext,
+        pairs = kept.pairs()
+        return ILCResult(trials=[r for r, _ in pairs], inputs=[u for _, u in pairs],
+                         feedforward=Unext, history=list(kept.history),
                          config=law, base=base_law.name, scenario=scenario,
                          info={"method": law.name or type(law).__name__,
                                "update_s": list(update_s),
@@ -249,7 +343,8 @@ def run_learning(scenario: Scenario, law: LearningLaw, base, iterations: int, *,
                                "noise": None if noise is None else vars(noise).copy(),
                                "non_repeating": trial_scenario is not None,
                                "startup_blend": blend_info(scenario, startup_time),
-                               "log_every": int(log_every)})
+                               "log_every": int(log_every), "keep_trials": keep_trials,
+                               "kept_iterations": [int(r.iteration) for r, _ in pairs]})
 
     for j in range(total):
         sc = scenario if trial_scenario is None else trial_scenario(j)
@@ -265,7 +360,8 @@ def run_learning(scenario: Scenario, law: LearningLaw, base, iterations: int, *,
                            path=path)
         except SimulationError as exc:
             raise LearningError(f"learning trial {first + j} (iteration {first + j}, "
-                                f"{len(trials)} trials done) failed: {exc}", result(U)) from exc
+                                f"{len(kept.history)} trials done) failed: {exc}",
+                                result(U)) from exc
         res = dataclasses.replace(
             res, controller=res.controller if name is None else name,
             info={**res.info, "startup_blend": blend_info(sc, startup_time),
@@ -281,10 +377,13 @@ def run_learning(scenario: Scenario, law: LearningLaw, base, iterations: int, *,
             if U.shape != (n, 3):
                 raise FieldError(f"{type(law).__name__}.update(...)",
                                  f"array of shape {U.shape}", f"must have shape ({n}, 3)")
-        trials.append(decimate(res, log_every))          # then stored at the chosen rate
-        inputs.append(np.ascontiguousarray(u_in[::log_every]) if u_in is not None
-                      else np.zeros((len(trials[-1].t), N_ILC)))
-        res = err = u_in = held = None                   # the full-rate trial can go now
+        stored = decimate(res, log_every)                # then stored at the chosen rate
+        res = err = held = None                          # the full-rate trial can go now
+        if on_trial is not None:
+            on_trial(stored)
+        kept.add(stored, np.ascontiguousarray(u_in[::log_every]) if u_in is not None
+                 else np.zeros((len(stored.t), N_ILC)))
+        stored = u_in = None
         if progress is not None:
             progress(j + 1, total)
     return result(U)
@@ -296,7 +395,8 @@ def learn(spec_or_scenario, iterations: int | None = None, base=None, method=Non
           noise: SensorNoise | None = None, seed: int | None = None,
           name: str | None = None, startup_time: float | None = None,
           log_every: int | None = None, feedforward: bool = True, ilc=None,
-          **law_options) -> ILCResult:
+          keep_trials: int | None = DEFAULT_KEEP_TRIALS,
+          on_trial: Callable[[SimResult], None] | None = None, **law_options) -> ILCResult:
     """Learning over repeated trials: ``auvctl.learn``, for every learning law.
 
     Parameters
@@ -341,6 +441,17 @@ def learn(spec_or_scenario, iterations: int | None = None, base=None, method=Non
     feedforward : bool
         Compute the shift for the trial after the last one (default True; a study that only
         scores the trials passes False and saves one update).
+    keep_trials : int or None
+        How many trials keep their series (state, τ, errors, internals, learned input) in
+        :attr:`ILCResult.trials`, so memory does not grow with ``iterations``: every trial
+        when there are at most ``keep_trials`` (default :data:`DEFAULT_KEEP_TRIALS` = 10),
+        else the first ⌊K/2⌋ and the last ⌈K/2⌉ (at least 2: trial 0 and the last). None
+        keeps every trial. Every trial's metrics, violations, saturation and divergence are
+        kept whatever it is (:attr:`ILCResult.history`, :attr:`ILCResult.totals`); the
+        learning itself (each update, ``feedforward``) is unchanged.
+    on_trial : callable(SimResult), optional
+        Called with each trial as stored (``log_every``), kept or not, before the next one
+        runs (e.g. a verdict on its series).
     ilc : LearningLaw, optional
         Deprecated spelling of a configured ``method`` (0.2).
     **law_options
@@ -363,7 +474,7 @@ def learn(spec_or_scenario, iterations: int | None = None, base=None, method=Non
     -------
     ILCResult
         Trial 0 is the base law alone (equal to ``auvctl.simulate``), then one trial per
-        learning iteration.
+        learning iteration (the kept ones' series, see ``keep_trials``).
 
     Raises
     ------
@@ -403,6 +514,7 @@ def learn(spec_or_scenario, iterations: int | None = None, base=None, method=Non
         raise FieldError("seed", seed, "seeds the sensor noise; give noise= too", "learn")
     iterations = check_int(kw.get("iterations", 1), "iterations", "learn", minimum=0)
     log_every = check_int(kw.get("log_every", 1), "log_every", "learn", minimum=1)
+    keep_trials = check_keep_trials(keep_trials)
     if noise is not None and not isinstance(noise, SensorNoise):
         raise FieldError("noise", type(noise).__name__, "must be a SensorNoise", "learn")
     if noise is not None and seed is not None:
@@ -413,7 +525,8 @@ def learn(spec_or_scenario, iterations: int | None = None, base=None, method=Non
                         path=kw.get("path", "auto"), progress=progress,
                         trial_scenario=trial_scenario, noise=noise, name=name,
                         startup_time=kw.get("startup_time"), log_every=log_every,
-                        feedforward=feedforward)
+                        feedforward=feedforward, keep_trials=keep_trials,
+                        on_trial=on_trial)
 
 
 def phase_jitter(scenario: Scenario, std_rad: float, seed: int = 0) -> Callable[[int], Scenario]:

@@ -14,6 +14,7 @@ in {F}: a signal of t alone that means the same thing in every trial.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -32,8 +33,9 @@ class SerialILC(WithQ, LearningLaw):
     Parameters
     ----------
     gains : (float, float, float)
-        Learning gain L per {F} axis (along, cross, vertical), each in (0, 1]. Default the
-        paper's 0.4, 0.4, 0.3.
+        Learning gain L per {F} axis (along, cross, vertical), each finite and > 0. Default
+        the paper's 0.4, 0.4, 0.3. The paper assumes gains in (0, 1]; a larger gain may
+        still converge (or not): ask the certificate (``auvctl ilc-check``).
     cutoff_hz : float
         Cut-off of the single-pass Butterworth low-pass Q0, Hz. Default 0.15 Hz.
     order : int
@@ -102,9 +104,10 @@ class SerialILC(WithQ, LearningLaw):
             raise FieldError("gains", g, "must be 3 numbers (along, cross, vertical)",
                              "SerialILC")
         gg = tuple(check_number(v, "gains", "SerialILC") for v in g)
-        for v in gg:
-            if not 0.0 < v <= 1.0:
-                raise FieldError("gains", tuple(g), "each must be in (0, 1]", "SerialILC")
+        for v in gg:       # a gain above 1 is a question for the certificate (ilc-check)
+            if not (0.0 < v and math.isfinite(v)):
+                raise FieldError("gains", tuple(g), "each must be a finite number > 0",
+                                 "SerialILC")
         object.__setattr__(self, "gains", gg)
         cutoff, order = check_q(self.cutoff_hz, self.order, "SerialILC")
         object.__setattr__(self, "cutoff_hz", cutoff)
