@@ -352,7 +352,7 @@ def verify_library(so: Path, name: str | None = None, key: str | None = None,
             man = json.load(fh)
     except FileNotFoundError:
         return "no manifest"
-    except (OSError, ValueError) as exc:
+    except (OSError, ValueError, RecursionError) as exc:
         return f"unreadable manifest ({type(exc).__name__})"
     if not isinstance(man, dict) or man.get("version") != MANIFEST_VERSION:
         return "unknown manifest version"
@@ -422,9 +422,10 @@ def cache_entries(folder: Path | None = None) -> list[dict]:
             row["kind"] = "temporary"
         elif e.name.endswith(".so"):
             row["kind"] = "library"
-            with contextlib.suppress(OSError, ValueError):
+            with contextlib.suppress(OSError, ValueError, RecursionError):
                 with open(_manifest_path(Path(e.path))) as fh:
-                    row["name"] = json.load(fh).get("name")
+                    man = json.load(fh)
+                row["name"] = man.get("name") if isinstance(man, dict) else None
             row["status"] = verify_library(Path(e.path)) or "ok"
         elif e.name.endswith(".json"):
             row["kind"] = "manifest"

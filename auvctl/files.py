@@ -1514,8 +1514,14 @@ class _DatasetSource:
 
 
 def _json_attr(src, key, default):
+    """A JSON attribute of a stored file; one of another type than ``default`` (a file
+    auvctl did not write, or edited) is a ValueError naming the attribute."""
     text = src.attrs.get(key) or ""
-    return json.loads(text) if text else default
+    value = json.loads(text) if text else default
+    if default is not None and not isinstance(value, type(default)):
+        raise ValueError(f"attribute {key} must hold a JSON {type(default).__name__}, "
+                         f"got {type(value).__name__}")
+    return value
 
 
 def _stored(src) -> tuple:

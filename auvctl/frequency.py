@@ -5,11 +5,48 @@ law by η_ILC = (s, h, e) in the path frame {F} (Eq. 5). With C the closed loop 
 shift to the path-frame position error η_1e, and auvctl's sign convention (η_1e is output
 minus reference, so the paper's E_j is −η_1e), one trial maps the error as
 
-    e_{j+1} = Q(1 − L·C) e_j + (1 − Q) d,
+    e_{j+1} = Q(I − C·L) e_j + (1 − Q) d
 
-and the trials converge monotonically in the ℓ2 sense when |Q(jω)|·|1 − L·C(jω)| < 1 at every
-frequency (Bristow, Tharayil & Alleyne 2006, IEEE Control Systems Magazine, Sec. "Robustness").
-Q is applied forward and backward (zero phase), so its effective gain is |Q0(e^{jωdt})|².
+(C after L: the learned input U = L·E passes through the loop; with Q a scalar per frequency
+it commutes). The trials converge monotonically in the ℓ2 sense *if* σ̄(Q(I − C·L)(jω)) < 1
+at every frequency (Bristow, Tharayil & Alleyne 2006, IEEE Control Systems Magazine, Sec.
+"Robustness"); per axis, |Q(jω)|·|1 − (C·L)_ii(jω)| < 1 is the decoupled version of the same
+test. Both are *sufficient* conditions, not necessary ones: a design that fails them may
+still converge. Q is applied forward and backward (zero phase), Q = Q0·Q0~, so its effective
+gain is |Q0(e^{jωdt})|².
+
+What the certificate knows
+--------------------------
+Only what a user has: the belief (the controller's model and its declared bounds Ω_θ) and the
+disturbance as declared (the ``--disturbance`` model at its nominal, zero phases). The
+candidate plants are drawn around the belief over the declared deviation bounds
+(:func:`uncertainty_set`); every linearisation and operating point is computed on such a
+plant under the zero-phase disturbance (:func:`model_scenario`). The certificate never reads
+``Scenario.true_params`` or the phases drawn for the true world, so two scenarios that differ
+only there get bit-identical certificates.
+
+What python-control computes
+----------------------------
+* the linearised loop G (9 inputs: the shift and its two derivatives) is a
+  ``control.StateSpace`` (:meth:`Linearization.ss`), and G(e^{jωdt}) is
+  ``control.frequency_response`` of it;
+* the shift carries its exact derivatives, S(jω) = [I; jωI; (jω)²I] (9×3). S is improper
+  (a differentiator), so neither a discrete nor a proper continuous system can hold it: it
+  is a ``control.FrequencyResponseData`` (:func:`derivative_stack`), and C = G·S is FRD
+  multiplication;
+* Q = Q0·Q0~ is a product of ``control.TransferFunction`` factors: each Butterworth
+  section of Q0 and its adjoint Q0(1/z) (poles outside the unit circle: anti-causal, so it
+  is evaluated on the unit circle, never simulated), multiplied as FRDs (:func:`q_system`,
+  :func:`q_frd`; one multiplied-out polynomial would lose digits); L is a static
+  ``control.ss`` or, for a dynamic L, an FRD (:func:`l_system`);
+* the bound: M = Q·(I − C·L) by FRD arithmetic, its diagonal magnitudes per axis and σ̄ by
+  ``control.singular_values_response`` (:func:`bound_response`).
+
+python-control does not do: the Jacobians (CasADi), the trim runs (the simulator), the
+Welch/CSD estimate of a measured C (scipy), and the worst case over the set (a max over
+arrays). Without slycot its StateSpace evaluation is one dense LU of (zI − A) per frequency
+(n = 113 states for DIARC): with multithreaded OpenBLAS on a few shared cores that is ten
+times slower than one thread, so it runs with OpenBLAS held to one thread.
 
 How C is obtained here
 ----------------------
@@ -38,7 +75,7 @@ from dataclasses import dataclass, field
 
 import casadi as ca
 import numpy as np
-from scipy import linalg, signal
+from scipy import signal
 
 from . import controllers as ctrl_mod
 from . import disturbance as dist_mod
@@ -52,7 +89,7 @@ from .guidance import rotation_F
 from .learning.driver import learn
 from .learning.filters import check_q
 from .learning.serial import SerialILC
-from .params import AUVParams, Deviation, make_belief
+from .params import AUVParams, Deviation
 from .reference import path_angles
 from .scenarios import Scenario
 
@@ -125,6 +162,100 @@ def default_grid(dt: float, n: int = 300, w_min: float = 1e-3) -> np.ndarray:
 
 
 # --------------------------------------------------------------------------------------------
+# the python-control systems: S, Q, L and the bound
+# --------------------------------------------------------------------------------------------
+def _one_blas_thread():
+    """numpy's BLAS held to one thread (threadpoolctl, restored after): python-control
+    evaluates a StateSpace by one dense LU of (zI − A) per frequency, and on a few shared
+    cores the multithreaded LU of these ~100-state loops is ten times slower than one
+    thread (0.41 s against 4.1 s for DIARC's 113-state loop on 300 frequencies)."""
+    from threadpoolctl import threadpool_limits
+    return threadpool_limits(limits=1, user_api="blas")
+
+
+def derivative_stack(omega):
+    """S(jω) = [I; jω I; (jω)² I] (9×3 ``control.FrequencyResponseData``): the shift with
+    its exact first and second derivatives, the inputs of the 9-input loop. Improper, so an
+    FRD rather than a system; C = G·S."""
+    import control
+    omega = np.asarray(omega, dtype=float)
+    s = 1j * omega
+    S = np.zeros((9, 3, omega.size), dtype=complex)
+    for k, f in enumerate((np.ones_like(s), s, s * s)):
+        for i in range(3):
+            S[3 * k + i, i] = f
+    return control.frd(S, omega, inputs=list(SHIFT_NAMES), outputs=list(INPUT_NAMES),
+                       name="S")
+
+
+def q_system(cutoff_hz: float, order: int, dt: float) -> tuple:
+    """The zero-phase Q = Q0·Q0~ of sosfiltfilt as python-control systems: the factors
+    (``control.TransferFunction``, dt) Q0_k and Q0_k(1/z) of each Butterworth section of Q0
+    (:func:`q_sos`), whose product is Q (:func:`q_frd`). The adjoint's poles are the mirror
+    images 1/p outside the unit circle (it is anti-causal: evaluate it on the unit circle, do
+    not simulate it); there its response is conj(Q0), so Q(e^{jωdt}) = |Q0(e^{jωdt})|².
+
+    The factors stay separate: multiplied out (one polynomial of degree 4·order, its roots
+    clustered at z = 1) or realised as one state space, Q loses digits — 1e-7 for order 4,
+    against 1e-12 section by section, as scipy's ``sosfreqz`` does."""
+    import control
+    parts = []
+    for sec in q_sos(cutoff_hz, order, dt):
+        b, a = np.asarray(sec[:3]), np.asarray(sec[3:])
+        parts.append(control.tf(b, a, dt, name="Q0"))
+        parts.append(control.tf(b[::-1], a[::-1], dt, name="Q0~"))   # Q0_k(1/z)
+    return tuple(parts)
+
+
+def q_frd(cutoff_hz: float, order: int, dt: float, omega):
+    """Q(e^{jωdt}) on ``omega`` (rad/s): the product of :func:`q_system`'s factors by
+    ``control.frequency_response`` and FRD multiplication (real, = |Q0|² to rounding)."""
+    return _frd(q_system(cutoff_hz, order, dt), np.asarray(omega, dtype=float))
+
+
+def l_system(L, omega=None):
+    """The learning filter as python-control: the serial law's three gains as a static
+    ``control.ss`` (D = diag L; no states, so no timebase), a dynamic L (nω, 3, 3) on
+    ``omega`` as an FRD."""
+    import control
+    names = {"inputs": list(OUTPUT_NAMES), "outputs": list(SHIFT_NAMES), "name": "L"}
+    L = np.asarray(L)
+    if L.ndim == 1:
+        return control.ss([], [], [], np.diag(L.astype(float)), **names)
+    return control.frd(np.transpose(L, (1, 2, 0)), np.asarray(omega, dtype=float), **names)
+
+
+def bound_response(C, Q, L, omega) -> np.ndarray:
+    """The convergence bounds of one loop, shape (nω, 4): per axis |Q|·|1 − (C L)_ii| and the
+    coupled σ̄(Q(I − C L)), by FRD arithmetic on ``C`` (3×3 FRD), ``Q`` and ``L``
+    (python-control systems or FRDs on ``omega``) and ``control.singular_values_response``."""
+    import control
+    M = _frd(Q, omega) * (_identity(omega) - C * _frd(L, omega))
+    per_axis = np.abs(np.diagonal(M.frdata, axis1=0, axis2=1))        # (nω, 3)
+    sv = control.singular_values_response(M, omega).frdata[0, 0].real  # σ̄: largest first
+    return np.concatenate([per_axis, sv[:, None]], axis=1)
+
+
+def _frd(sys_, omega):
+    """An FRD on ``omega`` of a system, an FRD (as is) or a product of factors (a tuple)."""
+    import control
+    if isinstance(sys_, control.FrequencyResponseData):
+        return sys_
+    if isinstance(sys_, (tuple, list)):
+        out = _frd(sys_[0], omega)
+        for f in sys_[1:]:
+            out = out * _frd(f, omega)
+        return out
+    with _one_blas_thread():
+        return control.frequency_response(sys_, omega, squeeze=False)
+
+
+def _identity(omega):
+    import control
+    return control.frd(np.eye(3)[:, :, None] * np.ones(len(omega)), omega)
+
+
+# --------------------------------------------------------------------------------------------
 # trims and the uncertainty set
 # --------------------------------------------------------------------------------------------
 def trim_trajectory(name: str, duration: float = TRIM_DURATION, speed: float = 1.5,
@@ -169,42 +300,66 @@ def trim_scenario(name: str, base: Scenario, disturbance=None,
                     name=f"trim-{name}")
 
 
+def model_scenario(scenario: Scenario, plant: AUVParams | None = None) -> Scenario:
+    """``scenario`` as its user declares it: the plant ``plant`` (default: the belief's
+    parameters), the controller's belief unchanged, the disturbance model at its nominal
+    phases (zero). What the certificate linearises; it reads neither
+    ``scenario.true_params`` nor the phases drawn for the true world."""
+    d = scenario.disturbance
+    return scenario.replace(true_params=scenario.belief.params if plant is None else plant,
+                            disturbance=d.with_phase((0.0,) * len(d.phase)))
+
+
 @dataclass(frozen=True)
 class Draw:
-    """One member of the parameter-uncertainty set: a label and the controller's belief."""
+    """One member of the uncertainty set: a label and a candidate true plant (AUVParams)."""
 
     label: str
-    belief: object
+    plant: AUVParams
+
+    @property
+    def belief(self):
+        """Removed in 0.4.1: the set varies the candidate true plant around the belief."""
+        raise AttributeError("Draw.belief was removed in auvctl 0.4.1: the uncertainty set "
+                             "now holds candidate true plants around the belief (Draw.plant)")
 
 
-def uncertainty_set(true: AUVParams, n_random: int = 3, seed: int = 0,
+def _plant_for(belief: AUVParams, delta: dict) -> AUVParams:
+    # belief = true·(1 − δ) (params.Deviation), so the plant behind a belief is belief/(1 − δ)
+    return belief.scaled({f: 1.0 / (1.0 - d) for f, d in delta.items()})
+
+
+def uncertainty_set(belief, n_random: int = 3, seed: int = 0,
                     deviation: Deviation | None = None) -> list[Draw]:
-    """The beliefs the certificate is checked on.
+    """The candidate true plants the certificate is checked on, centred on the belief.
 
-    The deviation box (belief = true·(1 − δ), |δ| ≤ 10 % on m11..m33, ≤ 30 % on m55, m66 and
-    the hydrodynamic coefficients) is sampled by its corners with one δ per class —
-    translational inertias, rotational inertias, hydrodynamic coefficients: 2³ = 8 corners,
-    the paper's deviation being the (+, +, +) corner — plus the exact model (δ = 0) and
-    ``n_random`` independent uniform draws of every coefficient (``make_belief(..., "random",
-    seed + i)``). The bounds of Ω_θ are built from each belief as ``make_belief`` does.
+    ``belief`` is the controller's :class:`~auvctl.params.Belief` (or its AUVParams). With
+    belief = true·(1 − δ) and the declared bounds |δ| ≤ 10 % on m11..m33, ≤ 30 % on m55, m66
+    and the hydrodynamic coefficients (``deviation``; the bounds Ω_θ = belief/(1 ± δ_max)
+    that ``make_belief`` declares), the plants are belief/(1 − δ) at: δ = 0 (``exact``: the
+    belief is right); the corners with one δ = ±δ_max per class — translational inertias,
+    rotational inertias, hydrodynamic coefficients: 2³ = 8, the (+, +, +) corner being the
+    paper's plant for the paper's belief; and ``n_random`` independent uniform draws of every
+    deviated coefficient (``default_rng(seed + i)``). The restoring coefficient is not
+    varied (class "hydrostatic", as ``make_belief`` never deviates it).
     """
     deviation = deviation or Deviation()
-    draws = [Draw("exact", make_belief(true, "none"))]
-    groups = deviation_groups(true.vehicle)
+    b = getattr(belief, "params", belief)
+    vehicle = b.vehicle
+    dmax = {f: deviation.max_for(f, vehicle) for f in vehicle.names}
+    draws = [Draw("exact", b)]
+    groups = deviation_groups(vehicle)
     for signs in np.ndindex(*(2,) * len(groups)):
-        factors, label = {}, []
+        delta, label = {}, []
         for (cls, names), sgn in zip(groups.items(), signs, strict=True):
             s = 1.0 if sgn == 0 else -1.0
             label.append(f"{cls}{'+' if s > 0 else '-'}")
-            for f in names:
-                factors[f] = 1.0 - s * deviation.max_for(f, true.vehicle)
-        # make_belief(·, "none") on the deviated vehicle: belief = true·(1 − δ) and the
-        # bounds belief/(1 ± δ_max), exactly as make_belief builds them for a drawn δ
-        b = make_belief(true.scaled(factors), "none", deviation=deviation)
-        draws.append(Draw(" ".join(label), b))
+            delta.update({f: s * dmax[f] for f in names})
+        draws.append(Draw(" ".join(label), _plant_for(b, delta)))
     for i in range(n_random):
-        draws.append(Draw(f"random{seed + i}", make_belief(true, "random", seed + i,
-                                                           deviation=deviation)))
+        rng = np.random.default_rng(seed + i)      # make_belief's draw order, per coefficient
+        delta = {f: float(rng.uniform(-d, d)) for f, d in dmax.items() if d > 0}
+        draws.append(Draw(f"random{seed + i}", _plant_for(b, delta)))
     return draws
 
 
@@ -314,38 +469,23 @@ class Linearization:
                 ".ss(), .frd(omega), .response(omega))")
 
     def response(self, omega) -> np.ndarray:
-        """C(jω) of the shift with its derivatives, shape (nω, 3, 3):
+        """C(jω) of the shift with its derivatives, shape (nω, 3, 3): :meth:`frd`'s data,
         G_0 + jω G_1 + (jω)² G_2 with G(e^{jωdt}) = Cm (e^{jωdt} I − A)^{-1} B."""
-        # One complex Schur form A = Z T Zᴴ (backward stable, fine for A's repeated unit
-        # eigenvalues), then a triangular solve per frequency: O(n²) instead of an O(n³) LU,
-        # which also keeps multithreaded BLAS out of the loop (it thrashed on 2 shared cores).
         omega = np.atleast_1d(np.asarray(omega, dtype=float))
-        T, Z = self._schur()
-        ZB = Z.conj().T @ self.B
-        CZ = self.Cm @ Z
-        out = np.empty((omega.size, 3, 3), dtype=complex)
-        diag = np.diag_indices(T.shape[0])
-        M = -T.copy()
-        for i, w in enumerate(omega):
-            zk = np.exp(1j * w * self.dt)
-            M[diag] = zk - T[diag]
-            G = CZ @ linalg.solve_triangular(M, ZB, check_finite=False)
-            s = 1j * w
-            out[i] = G[:, 0:3] + s * G[:, 3:6] + s * s * G[:, 6:9]
-        return out
-
-    def _schur(self):
-        if getattr(self, "_schur_form", None) is None:
-            self._schur_form = linalg.schur(self.A, output="complex")
-        return self._schur_form
+        # python-control sorts the grid (and an FRD wants distinct points): map back
+        w, back = np.unique(omega, return_inverse=True)
+        return np.transpose(self.frd(w).frdata, (2, 0, 1))[back.ravel()]
 
     def frd(self, omega):
-        """``control.FrequencyResponseData`` of C(jω) (3×3) on ``omega`` (rad/s)."""
+        """``control.FrequencyResponseData`` of C(jω) (3×3) on ``omega`` (rad/s, sorted):
+        ``control.frequency_response`` of :meth:`ss` times :func:`derivative_stack`."""
         import control
-        H = self.response(omega)
-        return control.frd(np.transpose(H, (1, 2, 0)), np.asarray(omega, dtype=float),
-                           inputs=list(SHIFT_NAMES), outputs=list(OUTPUT_NAMES),
-                           name=f"C_{self.controller}_{self.trim}")
+        omega = np.asarray(omega, dtype=float)
+        with _one_blas_thread():
+            G = control.frequency_response(self.ss(), omega, squeeze=False)
+        C = G * derivative_stack(omega)
+        return control.frd(C.frdata, C.omega, inputs=list(SHIFT_NAMES),
+                           outputs=list(OUTPUT_NAMES), name=f"C_{self.controller}_{self.trim}")
 
     def poles(self) -> np.ndarray:
         return np.linalg.eigvals(self.A)
@@ -353,11 +493,14 @@ class Linearization:
 
 def linearize(trim: str = "helix", controller="ismc", scenario: Scenario | None = None,
               t_lin: float = TRIM_DURATION - 10.0, duration: float | None = None,
-              draw: str = "scenario", operating: str = "trim") -> Linearization:
-    """Linearise the closed loop about ``trim`` for ``controller``.
+              draw: str = "exact", operating: str = "trim",
+              plant: AUVParams | None = None) -> Linearization:
+    """Linearise the closed loop about ``trim`` for ``controller``, on the plant ``plant``.
 
-    Plant, belief, gains, limits, dt and the disturbance *model* come from ``scenario``
-    (default: the paper's helical dive with Disturbance 1); the Jacobian is that of the step
+    Belief, gains, limits, dt and the disturbance *model* come from ``scenario`` (default:
+    the paper's helical dive with Disturbance 1), the plant is ``plant`` (default: the
+    belief's parameters) and the disturbance's phases are zero (:func:`model_scenario`: the
+    scenario's true plant and drawn phases are never read). The Jacobian is that of the step
     with this disturbance model, so its velocity-dependent terms (∂D/∂ν) enter and its purely
     time-varying terms (zero Jacobian) do not.
 
@@ -366,15 +509,15 @@ def linearize(trim: str = "helix", controller="ismc", scenario: Scenario | None 
         started on the reference at the reference speed (transients have died by then: the
         ISMC integrator settles in tens of seconds, DIARC's estimates drift only slowly),
         frozen there.
-      * ``"disturbed"`` — the run carries the scenario's disturbance, and A, B are averaged
-        over the states of one period of its slowest line (2π/0.1 s, every 0.5 s) after
-        ``t_lin``: the mean (zeroth-harmonic) term of the periodically time-varying
+      * ``"disturbed"`` — the run carries the declared disturbance (zero phases), and A, B
+        are averaged over the states of one period of its slowest line (2π/0.1 s, every
+        0.5 s) after ``t_lin``: the mean (zeroth-harmonic) term of the periodically time-varying
         linearisation, i.e. the loop as it operates while the disturbance acts (DIARC's
         estimates and covariances in their disturbed regime).
     """
     if operating not in ("trim", "disturbed"):
         raise FieldError("operating", operating, "allowed: trim, disturbed", "linearize")
-    base = scenario or _default_scenario()
+    base = model_scenario(scenario or _default_scenario(), plant)
     law = ctrl_mod.make(controller)
     n_avg = int(AVG_SPAN / (AVG_EVERY * base.dt)) if operating == "disturbed" else 0
     if duration is None:
@@ -384,7 +527,7 @@ def linearize(trim: str = "helix", controller="ismc", scenario: Scenario | None 
     run_scen = lin_scen if operating == "disturbed" else trim_scenario(
         trim, base, disturbance=None, duration=duration)
     states = _states(run_scen, law, t_lin, n_avg)
-    world = simulator.world_vector(lin_scen)       # base's disturbance phases
+    world = simulator.world_vector(lin_scen)       # the model's plant, zero phases
     A = B = 0.0
     for tk, z in states:
         zr = np.asarray(lz.to_rel(z, tk)).ravel()
@@ -413,49 +556,57 @@ _RESP_CACHE = Cache("responses", 64)
 def responses(scenario: Scenario | None = None, controllers=("diarc", "ismc"), trims=TRIMS,
               n_random: int = 3, seed: int = 0, omega=None,
               operating: str = "disturbed") -> dict:
-    """C(jω) over the uncertainty set: {(controller, trim): {"omega", "labels", "C"
-    (n_draw, nω, 3, 3), "lin": Linearization of the scenario's own belief}} (cached)."""
-    base = scenario or _default_scenario()
-    omega = default_grid(base.dt) if omega is None else np.asarray(omega, dtype=float)
-    draws = uncertainty_set(base.true_params, n_random, seed)
+    """C(jω) over the uncertainty set around the scenario's belief: {(controller, trim):
+    {"omega", "labels", "C" (n_draw, nω, 3, 3), "frd" (one 3×3 FRD per draw), "lin":
+    Linearization of the ``exact`` plant (= the belief)}} (cached). Only
+    :func:`model_scenario` of ``scenario`` is read, and it is also the cache key."""
+    model = model_scenario(scenario or _default_scenario())
+    omega = default_grid(model.dt) if omega is None else np.asarray(omega, dtype=float)
+    draws = uncertainty_set(model.belief, n_random, seed)
     out = {}
     for controller in controllers:
         name = ctrl_mod.make(controller).name
         for trim in trims:
             law = ctrl_mod.make(controller)
-            key = (*simulator.loop_key(base, law), repr(base.to_dict()), trim, n_random, seed,
+            key = (*simulator.loop_key(model, law), repr(model.to_dict()), trim, n_random, seed,
                    omega.tobytes(), operating)
             out[(name, trim)] = _RESP_CACHE.get(key, lambda c=controller, tr=trim: _response_set(
-                base, c, tr, draws, omega, operating))
+                model, c, tr, draws, omega, operating))
     return out
 
 
-def _response_set(base, controller, trim, draws, omega, operating) -> dict:
+def _response_set(model, controller, trim, draws, omega, operating) -> dict:
     t0 = time.perf_counter()
-    Cs, labels, lins = [], [], []
-    for d in [Draw("scenario", base.belief), *draws]:
-        lin = linearize(trim, controller, base.replace(belief=d.belief), draw=d.label,
-                        operating=operating)
-        Cs.append(lin.response(omega))
-        labels.append(d.label)
+    frds, lins = [], []
+    for d in draws:
+        lin = linearize(trim, controller, model, draw=d.label, operating=operating,
+                        plant=d.plant)
+        frds.append(lin.frd(omega))
         lins.append(lin)
-    return {"omega": omega, "labels": labels, "C": np.array(Cs), "lin": lins[0],
-            "seconds": time.perf_counter() - t0, "_base": base}
+    C = np.array([np.transpose(f.frdata, (2, 0, 1)) for f in frds])
+    return {"omega": omega, "labels": [d.label for d in draws], "C": C, "frd": frds,
+            "lin": lins[0], "seconds": time.perf_counter() - t0, "_base": model}
 
 
-def bounds(C: np.ndarray, q: np.ndarray, L) -> np.ndarray:
-    """The convergence bound of every learning design: per axis |Q|·|1 − (L C)_ii| and the
-    coupled σ̄(Q(I − L C)), shape (..., nω, 4).
+def bounds(C, Q, L, omega=None) -> np.ndarray:
+    """The convergence bound of every learning design over a set of loops: per axis
+    |Q|·|1 − (C L)_ii| and the coupled σ̄(Q(I − C L)), shape (n_draw, nω, 4)
+    (:func:`bound_response` per loop).
 
-    ``L`` is the learning filter: three static gains (the serial law's diagonal L) or its
-    frequency response (nω, 3, 3) (a dynamic L such as γ·Ĉ⁻¹).
+    ``C``: one 3×3 ``control.FrequencyResponseData`` per loop, or their data (n_draw, nω,
+    3, 3); ``Q``: :func:`q_system`'s factors (or their FRD, :func:`q_frd`); ``L``: the serial
+    law's three gains or a dynamic L's response (nω, 3, 3) on ``omega``.
     """
-    L = np.asarray(L)
-    L = np.diag(L) if L.ndim == 1 else L
-    M = np.eye(3) - L @ C
-    diag = np.abs(np.diagonal(M, axis1=-2, axis2=-1))
-    sv = np.linalg.svd(M, compute_uv=False)[..., 0]
-    return q[:, None] * np.concatenate([diag, sv[..., None]], axis=-1)
+    import control
+    if omega is None:
+        raise TypeError("bounds(C, Q, L, omega): since auvctl 0.4.1 Q is q_system's factors "
+                        "(or q_frd) and omega the grid; bounds(C, q_gain, L) of 0.4.0 is gone")
+    omega = np.asarray(omega, dtype=float)
+    if isinstance(C, np.ndarray):
+        C = [control.frd(np.transpose(c, (1, 2, 0)), omega) for c in C]
+    Qf = _frd(Q, omega)
+    Lf = _frd(l_system(L, omega), omega)
+    return np.array([bound_response(c, Qf, Lf, omega) for c in C])
 
 
 @dataclass(frozen=True)
@@ -464,7 +615,8 @@ class Certificate:
 
     ``entries``: one dict per (controller, trim, axis ∈ along/cross/vertical/coupled) with the
     supremum over frequency and over the uncertainty set (``sup``), the frequency where it
-    peaks (``omega_peak`` rad/s) and the belief that attains it (``draw``), plus the value at
+    peaks (``omega_peak`` rad/s) and the candidate plant that attains it (``draw``, a label of
+    :func:`uncertainty_set`), plus the value at
     the disturbance line ω0 = 0.3 rad/s (``at_omega0``). ``holds`` — the one verdict, for the
     serial law's certificate (:func:`certify`) and the model-based design
     (:func:`auvctl.learning.design`) alike — is True when every sup < ``required`` (1, or
@@ -481,7 +633,7 @@ class Certificate:
     omega: np.ndarray
     entries: list
     curves: dict = field(default_factory=dict, repr=False)      # worst case (nω, 4)
-    lc: dict = field(default_factory=dict, repr=False)          # L_i C_ii (n_draw, nω, 3)
+    lc: dict = field(default_factory=dict, repr=False)          # (C L)_ii (n_draw, nω, 3)
     seconds: float = 0.0
     source: str = ""
     operating: str = "disturbed"
@@ -544,10 +696,11 @@ class Certificate:
                  f"{self.order}, cutoff "
                  f"{self.cutoff_hz:g} Hz, applied forward-backward (|Q0|²); dt = {self.dt} s",
                  f"ω ∈ [{self.omega[0]:.3g}, {self.omega[-1]:.4g}] rad/s ({self.omega.size} "
-                 f"points); {len(self.draws)} beliefs per trim; operating point: "
+                 f"points); {len(self.draws)} candidate plants around the belief per trim; "
+                 f"operating point: "
                  f"{self.operating}",
                  f"{'law':6s} {'trim':9s} {'axis':9s} {'sup':>7s} {'at ω rad/s':>11s} "
-                 f"{'@0.3':>7s}  worst belief"]
+                 f"{'@0.3':>7s}  worst plant"]
         for e in self.entries:
             flag = "" if e["sup"] < self.required else "  FAILS"
             lines.append(f"{e['controller']:6s} {e['trim']:9s} {e['axis']:9s} {e['sup']:7.4f} "
@@ -563,13 +716,15 @@ def certify(scenario: Scenario | None = None, gains=None, cutoff_hz: float | Non
             order: int | None = None, controllers=("diarc", "ismc"), trims=TRIMS,
             n_random: int = 3, seed: int = 0, omega=None,
             operating: str = "disturbed") -> Certificate:
-    """Check |Q|·|1 − L_i C_ii| < 1 per axis and σ̄(Q(I − L C)) < 1 at every frequency up to
-    Nyquist, every trim, every belief of :func:`uncertainty_set` and every base law.
+    """Check the sufficient conditions |Q|·|1 − L_i C_ii| < 1 per axis and
+    σ̄(Q(I − C L)) < 1 at every frequency up to Nyquist, every trim, every candidate plant of
+    :func:`uncertainty_set` (around the scenario's belief) and every base law.
 
-    Defaults: the paper's helical dive with Disturbance 1 (its plant, belief, dt and
-    disturbance model), the serial ILC's default design (:func:`design_defaults`), both base
-    laws, the three trims. The linearisations are cached, so a sweep of cutoffs or orders only
-    recomputes Q.
+    Defaults: the paper's helical dive with Disturbance 1 (its belief, dt and disturbance
+    model), the serial ILC's default design (:func:`design_defaults`), both base laws, the
+    three trims. Only what a user has is read (:func:`model_scenario`): the belief and the
+    disturbance model at zero phases, never the scenario's true plant or drawn phases. The
+    linearisations are cached, so a sweep of cutoffs or orders only recomputes Q.
     """
     t0 = time.perf_counter()
     base = scenario or _default_scenario()
@@ -590,14 +745,15 @@ def certificate(resp: dict, L, cutoff_hz: float, order: int, scenario: Scenario,
     gains = tuple(float(g) for g in L) if static else ()
     entries, curves, lc = [], {}, {}
     labels, om = None, None
+    Q = q_system(cutoff_hz, order, scenario.dt)
     for (name, trim), r in resp.items():
         om, labels = r["omega"], r["labels"]
-        q = q_gain(om, cutoff_hz, order, scenario.dt)
-        b = bounds(r["C"], q, L)                          # (n_draw, nω, 4)
+        b = bounds(r.get("frd", r["C"]), Q, L, om)        # (n_draw, nω, 4)
         i0 = int(np.argmin(np.abs(om - OMEGA_DIST)))
         curves[(name, trim)] = b.max(axis=0)
+        # (C L)_ii, the per-axis loop the Nyquist figure draws (= L_i C_ii for a diagonal L)
         lc[(name, trim)] = (np.asarray(L) * np.diagonal(r["C"], axis1=-2, axis2=-1) if static
-                            else np.diagonal(L @ r["C"], axis1=-2, axis2=-1))
+                            else np.diagonal(r["C"] @ L, axis1=-2, axis2=-1))
         for a, axis in enumerate((*AXES, "coupled")):
             d, k = np.unravel_index(int(np.argmax(b[:, :, a])), b.shape[:2])
             entries.append({"controller": name, "trim": trim, "axis": axis,
@@ -626,7 +782,8 @@ def sweep(cutoffs_hz=(0.05, 0.1, 0.25, 0.5, 1.0, 2.0), orders=(1, 2, 4), **kw) -
 def predicted_contraction(trim: str = "helix", controller="ismc", scenario=None, gains=None,
                           cutoff_hz=None, order=None, omega0: float = OMEGA_DIST,
                           operating: str = "disturbed") -> dict:
-    """Per axis |Q(jω0)|·|1 − L_i C_ii(jω0)| of the scenario's own belief, with C(jω0)."""
+    """Per axis |Q(jω0)|·|1 − L_i C_ii(jω0)| of the belief model (plant = belief, zero
+    disturbance phases: :func:`linearize`'s default), with C(jω0)."""
     base = scenario or _default_scenario()
     gains, cutoff_hz, order = _design(gains, cutoff_hz, order)
     lin = linearize(trim, controller, base, operating=operating)
@@ -730,8 +887,9 @@ def measured_contraction(scenario=None, controller="ismc", iterations: int = 4, 
     """Measured per-trial contraction at ω0 against the model's prediction.
 
     Measured: per axis |ê_{j+1}(ω0)| / |ê_j(ω0)|, ê the phasor of η_1e over t ≥ 100 s.
-    Predicted: from trim ``trim``'s C(jω0) by the trial recursion
-    ê_{j+1} = Q(1 − L C) ê_j + (1 − Q) d̂ with d̂ = ê_1 (the unfed first trial), both with the
+    Measured on the scenario itself (its true plant and phases: this is the data).
+    Predicted: from trim ``trim``'s C(jω0) of the belief model by the trial recursion
+    ê_{j+1} = Q(I − C L) ê_j + (1 − Q) d̂ with d̂ = ê_1 (the unfed first trial), both with the
     3×3 coupling (``predicted``) and per axis with the diagonal only (``predicted_diag``,
     = |Q|·|1 − L_i C_ii| when Q(ω0) = 1). Also returns θ̂ spread between trials for DIARC.
     """
@@ -746,7 +904,7 @@ def measured_contraction(scenario=None, controller="ismc", iterations: int = 4, 
     L = np.diag(gains)
     d = ph[0]
     pred, pred_d = [d], [d]
-    M = q * (np.eye(3) - L @ C0)
+    M = q * (np.eye(3) - C0 @ L)
     Md = q * (1 - np.asarray(gains) * np.diag(C0))
     for _ in range(iterations - 1):
         pred.append(M @ pred[-1] + (1 - q) * d)
@@ -777,7 +935,8 @@ def agreement(pred: float, meas: float, rel: float = 0.10, abs_small: float = 0.
 
 __all__ = ["OMEGA_DIST", "AXES", "TRIMS", "SHIFT_NAMES", "INPUT_NAMES", "OUTPUT_NAMES",
            "deviation_groups", "certificate", "design_defaults",
-           "q_sos", "q_gain",
+           "q_sos", "q_gain", "q_system", "q_frd", "l_system", "derivative_stack",
+           "bound_response", "model_scenario",
            "default_grid", "trim_trajectory", "trim_scenario", "Draw", "uncertainty_set",
            "Linearization", "linearize", "responses", "bounds", "Certificate", "certify",
            "sweep", "predicted_contraction", "shift_signal", "empirical_response", "phasor",

@@ -822,10 +822,13 @@ def load_design(value: str):
 def _design_notes(data: dict, scenario) -> list:
     """What a design file's certificate does not cover in this run."""
     notes = []
-    cert = data.get("certificate") or {}
+    cert = data.get("certificate")
+    cert = cert if isinstance(cert, dict) else {}
     if data.get("holds") is False:
-        notes.append(f"ilc_design: the design's certificate does not hold (sup "
-                     f"{data.get('sup', float('nan')):.4f}); learning may not converge")
+        sup = data.get("sup")
+        sup = f"{sup:.4f}" if isinstance(sup, (int, float)) else repr(sup)
+        notes.append(f"ilc_design: the design's certificate does not hold (sup {sup}); "
+                     "learning may not converge")
     dt = cert.get("dt")
     if data.get("scenario") != scenario.name or (dt is not None and dt != scenario.dt):
         notes.append(f"ilc_design: designed and certified for {data.get('scenario')} at "
@@ -859,9 +862,16 @@ def load_feedforward(value: str, n: int):
                                      "the timeseries.nc of a larc run)", "RunSpec")
                 names = [str(c) for c in nc["controller"][:]]
                 ff = np.array(nc["ilc_feedforward"][:], dtype=float)
-                rec = json.loads(nc.getncattr("learning_json"))
+                attrs = nc.ncattrs()
+                rec = json.loads(nc.getncattr("learning_json")) if "learning_json" in attrs \
+                    else None
+            if not isinstance(rec, dict):
+                raise FieldError("ilc_init", value, "has no learning record (attribute "
+                                 "learning_json, a JSON object): not a timeseries.nc auvctl "
+                                 "wrote", "RunSpec")
             k = next(i for i, c in enumerate(names) if np.isfinite(ff[i]).all())
-            every = int((rec.get(names[k]) or {}).get("feedforward_every", 1))
+            entry = rec.get(names[k])
+            every = int((entry if isinstance(entry, dict) else {}).get("feedforward_every", 1))
             if every != 1:
                 raise FieldError("ilc_init", value, f"holds the learned feedforward every "
                                  f"{every}th sample only; resume from a run stored with every "

@@ -203,27 +203,32 @@ def _why(exc: BaseException) -> str:
     return text if len(text) <= 120 else text[:117] + "..."
 
 
+class _TaskError(Exception):
+    """The task's own exception, carried past the loop's scheduler guard."""
+
+    def __init__(self, error: BaseException) -> None:
+        super().__init__(str(error))
+        self.error = error
+
+
 def _dask_loop(client, fn, args, todo: _Retry, got, log, workerless_wait: float) -> dict:
+    """Feed the cluster a bounded window; every exception of the client's (a closed comm, a
+    cancelled future, a timeout) is the scheduler lost, but the task's own and ``got``'s."""
     from distributed import wait as dask_wait
 
-    window = max(4, 2 * max(1, sum(client.nthreads().values())))
     inflight: dict = {}
     alone_since = None
     try:
+        window = _guarded(lambda: max(4, 2 * max(1, sum(client.nthreads().values()))))
         while True:
             while len(inflight) < window:
                 item = todo.next()
                 if item is None:
                     break
-                inflight[client.submit(fn, *args, item, pure=False)] = item
+                inflight[_guarded(lambda it=item: client.submit(fn, *args, it, pure=False))] = item
             if not inflight:
                 return {"resubmitted": todo.resubmitted}
-            try:
-                done, _ = dask_wait(list(inflight), timeout=POLL, return_when="FIRST_COMPLETED")
-            except TimeoutError:
-                done = ()
-            except Exception as exc:
-                raise StudyStopped(f"lost the Dask scheduler ({_why(exc)})") from None
+            done = _guarded(lambda: _wait_some(dask_wait, inflight))
             if not done:
                 if _n_workers(client):
                     alone_since = None
@@ -234,21 +239,44 @@ def _dask_loop(client, fn, args, todo: _Retry, got, log, workerless_wait: float)
                 continue
             for fut in done:
                 item = inflight.pop(fut)
-                _dask_done(fut, item, todo, got, log)
+                rec = _guarded(lambda f=fut, it=item: _dask_result(f, it, todo, log))
+                if rec is not None:
+                    got(rec)
+    except _TaskError as exc:
+        raise exc.error from None
     except BaseException:
         for fut in inflight:
-            fut.cancel()
+            with contextlib.suppress(Exception):
+                fut.cancel()
         raise
 
 
-def _dask_done(fut, item, todo: _Retry, got, log) -> None:
+def _guarded(call):
+    """``call()``; a failure of the client's own is :class:`StudyStopped` (scheduler lost)."""
+    try:
+        return call()
+    except (StudyStopped, _TaskError):
+        raise
+    except Exception as exc:
+        raise StudyStopped(f"lost the Dask scheduler ({_why(exc)})") from None
+
+
+def _wait_some(dask_wait, inflight: dict):
+    """The futures finished within :data:`POLL` s (none when the wait times out)."""
+    try:
+        return dask_wait(list(inflight), timeout=POLL, return_when="FIRST_COMPLETED")[0]
+    except TimeoutError:
+        return ()
+
+
+def _dask_result(fut, item, todo: _Retry, log):
+    """The record of a finished future, or None when its sample was resubmitted."""
     if fut.status == "finished":
-        got(fut.result())
-        return
+        return fut.result()
     if fut.status == "error":
         exc = fut.exception()
         if type(exc).__name__ != "KilledWorker":
-            raise exc                   # the task's own error
+            raise _TaskError(exc)       # the task's own error
         why = "its Dask workers died"
     else:                               # cancelled or lost: the scheduler dropped it
         if fut.client.status not in ("running", "connecting"):
@@ -257,3 +285,4 @@ def _dask_done(fut, item, todo: _Retry, got, log) -> None:
     todo.again(item, why)
     if log is not None:
         log(f"sample {todo.key(item)} resubmitted ({why})")
+    return None

@@ -27,6 +27,8 @@ import platform
 import sys
 import time
 
+from _common import positive
+
 
 def parse_seeds(text: str) -> list[int]:
     """"0-9" or "0,2,5" or "0-4,7" -> sorted distinct seeds (each >= 0)."""
@@ -49,16 +51,6 @@ def parse_seeds(text: str) -> list[int]:
     if not seeds or min(seeds) < 0:
         raise argparse.ArgumentTypeError(f"--seeds: {text!r}: must be seeds >= 0 like 0-9")
     return sorted(seeds)
-
-
-def _positive(text: str) -> int:
-    try:
-        v = int(text, 10)
-    except ValueError:
-        v = 0
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"{text!r}: must be an integer >= 1")
-    return v
 
 
 def _cores() -> int:
@@ -224,9 +216,9 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--seeds", type=parse_seeds, default=parse_seeds("0-9"),
                     help="study seeds: a range 0-9, a list 0,2,5 or both (default 0-9)")
-    ap.add_argument("--runs", type=_positive, default=100,
+    ap.add_argument("--runs", type=positive, default=100,
                     help="samples per seed (default 100)")
-    ap.add_argument("--workers", type=_positive, default=1,
+    ap.add_argument("--workers", type=positive, default=1,
                     help="local worker processes per study (default 1)")
     ap.add_argument("--trajectory", default="helical", choices=("helical", "combined"),
                     help="paper trajectory (default helical)")

@@ -32,8 +32,8 @@ def test_q_gain_matches_sosfiltfilt_on_a_sine():
 
 def test_linearization_matches_small_signal_simulation():
     sc = Scenario.paper("helical", disturbance=None)
-    lin = fq.linearize("helix", "ismc", sc, operating="trim")
-    trim = fq.trim_scenario("helix", sc, duration=900.0)
+    lin = fq.linearize("helix", "ismc", sc, operating="trim")        # plant = the belief
+    trim = fq.trim_scenario("helix", fq.model_scenario(sc), duration=900.0)
     t = np.arange(trim.n_steps) * trim.dt
     w0, amp = fq.OMEGA_DIST, 0.05
     u = fq.shift_signal(t, 1, [w0 / (2 * np.pi)], [amp], [0.0])
@@ -79,8 +79,8 @@ def test_certificate_fields_and_order(small_cert):
         coupled = c.entry("ismc", trim, "coupled")["sup"]
         assert all(coupled >= c.entry("ismc", trim, a)["sup"] - 1e-9 for a in fq.AXES)
     assert "HOLDS" in c.format()
-    # 9 beliefs: the scenario's, the exact model, the 8 class corners
-    assert len(c.draws) == 10
+    # 9 candidate plants: the belief itself ("exact") and the 8 class corners around it
+    assert len(c.draws) == 9 and c.draws[0] == "exact"
 
 
 def test_certificate_can_fail():
@@ -93,17 +93,23 @@ def test_certificate_can_fail():
     assert "DOES NOT HOLD" in big.format()
 
 
-def test_uncertainty_set_corners():
+def test_uncertainty_set_is_centred_on_the_belief():
     from auvctl import AUVParams
     true = AUVParams.nominal()
-    draws = fq.uncertainty_set(true, n_random=2, seed=3)
+    belief = Scenario.paper("helical").belief                 # belief = true·(1 − δ_max)
+    draws = fq.uncertainty_set(belief, n_random=2, seed=3)
     assert len(draws) == 1 + 8 + 2
-    vals = {d.label: d.belief.params for d in draws}
-    assert vals["inertia+ rotational+ hydro+"].m11 == pytest.approx(0.9 * true.m11)
-    assert vals["inertia- rotational+ hydro-"].Nr == pytest.approx(1.3 * true.Nr)
-    for d in draws:        # the truth is inside every belief's bounds
-        assert np.all(np.asarray(d.belief.lo) <= true.to_vector())
-        assert np.all(true.to_vector() <= np.asarray(d.belief.hi))
+    plants = {d.label: d.plant for d in draws}
+    assert plants["exact"] == belief.params
+    # plant = belief/(1 − δ): the (+, +, +) corner is the paper's plant behind its belief
+    np.testing.assert_allclose(plants["inertia+ rotational+ hydro+"].to_vector(),
+                               true.to_vector(), rtol=1e-14)
+    assert plants["inertia- rotational+ hydro-"].m11 == pytest.approx(belief.params.m11 / 1.1)
+    assert plants["inertia- rotational+ hydro-"].Nr == pytest.approx(belief.params.Nr / 1.3)
+    for d in draws:        # every candidate plant is inside the belief's declared bounds
+        assert np.all(np.asarray(belief.lo) <= d.plant.to_vector())
+        assert np.all(d.plant.to_vector() <= np.asarray(belief.hi))
+    assert fq.uncertainty_set(belief.params, 2, 3) == draws   # the params alone suffice
 
 
 def test_predicted_vs_measured_contraction_ismc():
@@ -158,3 +164,105 @@ def test_certificate_repr_is_short_and_says_the_verdict(small_cert):
     assert len(text) <= 300 and "\n" not in text
     assert text.startswith("Certificate(holds: sup ") and f"{small_cert.sup:.4f}" in text
     assert f"{worst['trim']}/{worst['axis']}" in text and small_cert.scenario in text
+
+
+# --- python-control does the computation (issue 19, item 2) -------------------------------
+
+def _numpy_C(lin, omega):
+    """Independent evaluation: one complex Schur form A = Z T Zᴴ and a triangular solve per
+    frequency, X_k = (zI − A)⁻¹B_k, C = Cm(X_0 + jω X_1 + (jω)² X_2); also the normwise
+    scale Σ ω^k ‖X_k‖ and κ(zI − A) a backward-stable solve's error is relative to."""
+    from scipy import linalg
+    T, Z = linalg.schur(lin.A, output="complex")
+    ZB = Z.conj().T @ lin.B
+    n = lin.A.shape[0]
+    out, scale, kappa = [], [], []
+    for w in omega:
+        z, s = np.exp(1j * w * lin.dt), 1j * w
+        X = Z @ linalg.solve_triangular(z * np.eye(n) - T, ZB)
+        out.append(sum(s ** k * X[:3, 3 * k:3 * k + 3] for k in range(3)))
+        scale.append(sum(abs(s) ** k * np.linalg.norm(X[:, 3 * k:3 * k + 3], 2)
+                         for k in range(3)))
+        kappa.append(np.linalg.cond(z * np.eye(n) - lin.A))
+    return np.array(out), np.array(scale), np.array(kappa)
+
+
+@pytest.mark.parametrize("controller", ["ismc", "diarc"])
+def test_C_by_python_control_matches_an_independent_numpy_evaluation(controller):
+    lin = fq.linearize("straight", controller)
+    omega = fq.default_grid(lin.dt, n=100)               # 1e-3 rad/s (z ≈ 1) to Nyquist
+    frd = lin.frd(omega)
+    assert isinstance(frd, control.FrequencyResponseData)
+    with fq._one_blas_thread():          # 113-state SVDs: multithreaded BLAS thrashes here
+        H, scale, kappa = _numpy_C(lin, omega)
+    err = np.abs(np.transpose(frd.frdata, (2, 0, 1)) - H).max(axis=(1, 2)) / scale
+    # 1e-9 relative; where zI − A is near-singular (A has unit eigenvalues: near z = 1)
+    # the allowance grows with its condition number
+    tol = np.maximum(1e-9, 10 * kappa * np.finfo(float).eps)
+    assert np.all(err <= tol), (err / tol).max()
+    assert kappa[0] > 1e7                                 # the grid does reach z ≈ 1
+    # response() is the FRD's data, in the caller's order
+    np.testing.assert_array_equal(lin.response(omega[::-1])[::-1],
+                                  np.transpose(frd.frdata, (2, 0, 1)))
+
+
+def test_derivative_stack_is_the_shift_with_its_derivatives():
+    w = np.array([0.1, 2.0])
+    S = fq.derivative_stack(w)
+    assert isinstance(S, control.FrequencyResponseData) and (S.noutputs, S.ninputs) == (9, 3)
+    assert S.output_labels == list(fq.INPUT_NAMES) and S.input_labels == list(fq.SHIFT_NAMES)
+    np.testing.assert_array_equal(S.frdata[4, 1], 1j * w)             # U_dot_cross
+    np.testing.assert_array_equal(S.frdata[8, 2], (1j * w) ** 2)      # U_ddot_vertical
+    assert S.frdata[3, 0, 0] == 0.1j and S.frdata[3, 1, 0] == 0
+
+
+@pytest.mark.parametrize("order", [1, 2, 4])
+def test_q_system_is_the_filter_times_its_adjoint(order):
+    dt, fc = 0.01, 0.15
+    w = fq.default_grid(dt)
+    factors = fq.q_system(fc, order, dt)
+    assert all(isinstance(f, control.TransferFunction) and f.dt == dt for f in factors)
+    q0, adj = factors[0], factors[1]
+    assert np.all(np.abs(q0.poles()) < 1) and np.all(np.abs(adj.poles()) > 1)   # mirrored
+    p0 = q0.poles()[np.abs(q0.poles()) > 1e-12]          # a first-order section has z = 0
+    np.testing.assert_allclose(np.sort_complex(1 / adj.poles()), np.sort_complex(p0),
+                               rtol=1e-12)
+    q = fq.q_frd(fc, order, dt, w).frdata[0, 0]
+    assert np.abs(q.imag).max() < 1e-11                                 # zero phase
+    np.testing.assert_allclose(q.real, fq.q_gain(w, fc, order, dt), rtol=0, atol=1e-11)
+
+
+def test_bounds_are_the_error_recursion_Q_times_I_minus_C_L():
+    """σ̄(Q(I − C L)), not I − L C: with a dynamic L the two differ."""
+    rng = np.random.default_rng(1)
+    w = np.array([0.05, 0.3, 1.0, 3.0])
+    C = rng.normal(size=(2, w.size, 3, 3)) + 1j * rng.normal(size=(2, w.size, 3, 3))
+    L = 0.3 * (rng.normal(size=(w.size, 3, 3)) + 1j * rng.normal(size=(w.size, 3, 3)))
+    Q = fq.q_system(0.15, 2, 0.01)
+    q = fq.q_gain(w, 0.15, 2, 0.01)[:, None, None]
+    b = fq.bounds(C, Q, L, w)
+    M = q * (np.eye(3) - C @ L)
+    np.testing.assert_allclose(b[..., :3], np.abs(np.diagonal(M, axis1=-2, axis2=-1)),
+                               rtol=1e-10)
+    np.testing.assert_allclose(b[..., 3], np.linalg.svd(M, compute_uv=False)[..., 0],
+                               rtol=1e-10)
+    wrong = np.linalg.svd(q * (np.eye(3) - L @ C), compute_uv=False)[..., 0]
+    assert np.abs(b[..., 3] - wrong).max() > 1e-2
+    # FRDs in, the same numbers out; static gains are diag L
+    frds = [control.frd(np.transpose(c, (1, 2, 0)), w) for c in C]
+    np.testing.assert_array_equal(fq.bounds(frds, Q, L, w), b)
+    g = (0.4, 0.5, 0.3)
+    np.testing.assert_allclose(fq.bounds(C, Q, g, w),
+                               fq.bounds(C, Q, np.broadcast_to(np.diag(g), L.shape), w),
+                               rtol=1e-14)
+
+
+def test_certificate_is_computed_on_python_control_objects(small_cert):
+    resp = fq.responses(controllers=("ismc",), trims=("straight", "helix"), n_random=0)
+    r = resp[("ismc", "straight")]
+    assert all(isinstance(f, control.FrequencyResponseData) for f in r["frd"])
+    b = fq.bound_response(r["frd"][0], fq.q_system(0.15, 2, 0.01), fq.l_system(
+        small_cert.gains), r["omega"])
+    e = small_cert.entry("ismc", "straight", "coupled")
+    assert e["sup"] >= b[:, 3].max() - 1e-15
+    assert isinstance(fq.l_system((0.4, 0.4, 0.3)), control.StateSpace)

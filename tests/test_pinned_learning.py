@@ -88,7 +88,7 @@ def test_method_totals_are_pinned(key):
     want = json.loads(DATA.read_text())["methods"][key]
     got = auvctl.learn(sc, iterations, base="diarc", method=method).totals
     # The model and robust laws take Ĉ(jω) (their L = Ĉ⁻¹, the robust law's Ĉ·U) from the
-    # certificate's one evaluation (a Schur form) instead of an eigendecomposition of A: the
+    # certificate's one evaluation (python-control) instead of an eigendecomposition of A: the
     # same C up to rounding, which moves their totals by 1.1e-12 and 3.2e-11 (with the
     # eigendecomposition they are bit-identical to the pin).
     tol = 1e-10 if method in ("model", "robust") else 1e-12

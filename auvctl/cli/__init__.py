@@ -9,6 +9,7 @@ Set ``AUVCTL_DEBUG=1`` for a traceback on an internal error.
 from __future__ import annotations
 
 import argparse
+import errno
 import os
 import sys
 import traceback
@@ -80,7 +81,8 @@ def main(argv=None) -> int:
     except OSError as exc:             # any other file failure: name the file and reason
         where = f"{exc.filename}: " if getattr(exc, "filename", None) else ""
         print(error_message(command, f"{where}{exc.strerror or exc}"), file=err)
-        return 1
+        # a path that cannot name a file is bad input; a file that failed is not
+        return 2 if exc.errno in (errno.ENAMETOOLONG, errno.ELOOP) else 1
     except CompileError as exc:
         print(f"auvctl {command}: error: --sim-path: compiled: {one_line(exc)}", file=err)
         return 1

@@ -131,9 +131,11 @@ def add_run_arguments(p: argparse.ArgumentParser, fields=None, helps=None) -> No
         help_ = FIELD_DOC[name] + (f" (default {shown})" if default not in (None, False) else "")
         if helps and name in helps:
             help_ = helps[name]
+        help_ = help_.replace("%", "%%")         # argparse formats help with %
         if isinstance(default, bool):            # --flag / --no-flag
             p.add_argument(flag, dest=name, default=S, action=argparse.BooleanOptionalAction,
-                           help=FIELD_DOC[name] + f" (default {'on' if default else 'off'})")
+                           help=(FIELD_DOC[name] + f" (default {'on' if default else 'off'})"
+                                 ).replace("%", "%%"))
         elif name == "controller":
             p.add_argument(flag, "--controllers", dest=name, default=S, metavar="NAME[,NAME]",
                            help=help_)

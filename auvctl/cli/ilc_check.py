@@ -1,12 +1,17 @@
 """auvctl ilc-check: the frequency-domain convergence certificate of the serial ILC.
 
 Prints, per base law, trim and path-frame axis, the supremum over frequency and over the
-parameter-uncertainty set of |Q(jω)|·|1 − L·C(jω)| (and σ̄ of the coupled 3×3 map), where it
-peaks and the worst belief (auvctl.frequency.certify). Exit 0 when the certificate holds
-(every bound < 1), 1 when it does not, 2 on bad input or, with --strict, on a pre-run
-warning (gains or disturbance that do not fit the vehicle; nothing is computed). With no
-options: the paper's helical dive with Disturbance 1, the serial law's default gains and
-cut-off, both base laws (DIARC, the paper's LARC, and ISMC); --base certifies one.
+parameter-uncertainty set of |Q(jω)|·|1 − L·C(jω)| (and σ̄ of the coupled 3×3 map
+Q(I − C·L)), where it peaks and the worst candidate plant (auvctl.frequency.certify). A
+bound below 1 is sufficient for monotone convergence of the trials, not necessary: a design
+that fails it may still converge. Only what a user has is used: the candidate plants are
+drawn around the belief over its declared bounds, and the disturbance is the --disturbance
+model at zero phases; the true plant and the drawn phases of the scenario are never read.
+Exit 0 when the certificate holds (every bound < 1), 1 when it does not, 2 on bad input or,
+with --strict, on a pre-run warning (gains or disturbance that do not fit the vehicle;
+nothing is computed). With no options: the paper's helical dive with Disturbance 1, the
+serial law's default gains and cut-off, both base laws (DIARC, the paper's LARC, and ISMC);
+--base certifies one.
 """
 
 from __future__ import annotations
@@ -21,6 +26,7 @@ from .common import (
     add_output_arguments,
     add_run_arguments,
     check_out_dir,
+    locks_out,
     print_warnings,
     spec_from_args,
     use_agg,
@@ -42,6 +48,7 @@ def register(sub) -> None:
     p.set_defaults(func=run)
 
 
+@locks_out(NAME)
 def run(args: argparse.Namespace) -> int:
     spec = spec_from_args(args, RunSpec(duration=1000.0))
     out_dir = check_out_dir(args.out) if args.out is not None else None

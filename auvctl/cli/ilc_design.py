@@ -3,8 +3,9 @@
 Chooses L = γ·Ĉ⁻¹ (an approximate inverse of the belief closed loop's map C within the
 learning bandwidth, per path-frame axis and coupled) and Q (cutoff, order) that make the
 predicted per-trial contraction at the disturbance line as small as possible, subject to the
-frequency-domain certificate (sup of |Q|·|1 − L·C| and σ̄ of the coupled map ≤ 1 − margin)
-over the parameter-uncertainty set (auvctl.learning.design). Prints the design, its
+frequency-domain certificate (sup of |Q|·|1 − L·C| and σ̄ of the coupled map Q(I − C·L)
+≤ 1 − margin, a sufficient condition) over candidate plants around the belief
+(auvctl.learning.design). Prints the design, its
 certificate and the predicted contraction; exit 0 when a certified design exists, 1 when not,
 2 on bad input or, with --strict, on a pre-run warning (gains or disturbance that do not fit
 the vehicle; nothing is computed). With no options: the paper's helical dive with
@@ -24,6 +25,7 @@ from .common import (
     add_output_arguments,
     add_run_arguments,
     check_out_dir,
+    locks_out,
     print_warnings,
     spec_from_args,
 )
@@ -53,6 +55,7 @@ def _margin(text: str) -> float:
     return v
 
 
+@locks_out(NAME)
 def run(args: argparse.Namespace) -> int:
     spec = spec_from_args(args, RunSpec(duration=1000.0))
     margin = _margin(args.margin)

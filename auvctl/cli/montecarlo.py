@@ -107,9 +107,11 @@ def _show_study_defaults(p: argparse.ArgumentParser) -> None:
     shown = {"controller": ",".join(DEFAULTS.controller), "iterations": str(DEFAULTS.iterations)}
     for action in p._actions:
         if action.dest in shown:
-            action.help = f"{FIELD_DOC[action.dest]} (default {shown[action.dest]})"
+            action.help = f"{FIELD_DOC[action.dest]} (default {shown[action.dest]})".replace(
+                "%", "%%")
         elif action.dest == "startup_blend":
-            action.help = f"{FIELD_DOC['startup_blend']} (default on in Monte Carlo)"
+            action.help = f"{FIELD_DOC['startup_blend']} (default on in Monte Carlo)".replace(
+                "%", "%%")
 
 
 def _int(name: str, text: str, minimum: int) -> int:

@@ -96,7 +96,7 @@ def run(args: argparse.Namespace) -> int:
     root = Path(args.dir).expanduser()
     if not root.is_dir():
         raise FieldError("DIR", args.dir, "is not a folder")
-    if args.dpi is not None and not 20 <= args.dpi <= 600:
+    if args.dpi is not None and (not isinstance(args.dpi, int) or not 20 <= args.dpi <= 600):
         raise FieldError("dpi", args.dpi, "allowed: 20 to 600")
     folders = [(root, _kind(root, root=True))] + [(p, _kind(p)) for p in sorted(root.iterdir())
                                                   if p.is_dir()]

@@ -26,11 +26,13 @@ KIND = "auvctl.design"      # design.json's "kind" (RunSpec.ilc_design reads suc
 class Design:
     """A learning filter L (per axis, dynamic: γ·Ĉ⁻¹) and Q, with its certificate.
 
-    ``certificate`` (:class:`auvctl.frequency.Certificate`): the bound |Q|·|1 − (L C)_ii| per
-    axis and σ̄(Q(I − L C)) coupled over trims, beliefs of the uncertainty set and ω; it holds
-    when sup < 1 − ``margin``. ``predicted``: the contraction of the first learning trial at
-    ω0, |1 − Q(ω0)·(L C)_ii(ω0)| per axis, for the scenario's own loop; ``asymptotic``:
-    Q·|1 − (L C)_ii| per trial.
+    ``certificate`` (:class:`auvctl.frequency.Certificate`): the sufficient bound
+    |Q|·|1 − (C L)_ii| per axis and σ̄(Q(I − C L)) coupled over trims, the candidate plants
+    of the uncertainty set around the belief and ω; it holds when sup < 1 − ``margin``.
+    ``predicted``: the contraction of the first learning trial at ω0, |1 − Q(ω0)·(C L)_ii(ω0)|
+    per axis, for the belief's own loop; ``asymptotic``: Q·|1 − (C L)_ii| per trial. Only
+    the belief and the declared disturbance model are read, never the scenario's true plant
+    or disturbance phases.
     """
 
     scenario: str
@@ -111,11 +113,12 @@ def design(scenario: Scenario | None = None, base: str = "diarc", margin: float 
            n_random: int = 3, trims=TRIMS) -> Design:
     """Choose L = γ·Ĉ⁻¹ and Q (cutoff, order) minimising the predicted contraction at ω0
     (the largest axis) subject to the certificate sup < 1 − ``margin`` over the uncertainty
-    set (:func:`auvctl.frequency.responses`, :func:`auvctl.frequency.certificate`).
+    set around the belief (:func:`auvctl.frequency.responses`,
+    :func:`auvctl.frequency.certificate`).
 
     The predicted contraction is that of the first learning trial at the disturbance line,
-    |ê_1|/|ê_0| = |1 − Q(ω0)·(L C)_ii(ω0)| (the trial recursion e_1 = Q(1 − L C)e_0 +
-    (1 − Q)e_0); ``asymptotic`` is the per-trial factor Q·|1 − (L C)_ii| once the (1 − Q)
+    |ê_1|/|ê_0| = |1 − Q(ω0)·(C L)_ii(ω0)| (the trial recursion e_1 = Q(I − C L)e_0 +
+    (1 − Q)e_0); ``asymptotic`` is the per-trial factor Q·|1 − (C L)_ii| once the (1 − Q)
     part is all that is left. Default cutoffs stop at 0.15 Hz: above it the serial law's
     measured noise floor grows (:class:`auvctl.learning.SerialILC` notes), which the
     certificate does not see.
@@ -139,9 +142,9 @@ def design(scenario: Scenario | None = None, base: str = "diarc", margin: float 
                 L = inverse_filter(Ch, g)
                 cert = freq.certificate(resp, L, fc, order, sc, learning_filter=f"{g:g}·Ĉ⁻¹(jω)",
                                         required=1.0 - margin)
-                # prediction: the scenario's own loop (first draw = the scenario's belief)
+                # prediction: the belief's own loop (first draw "exact": plant = belief)
                 Cs = resp[(name, "helix" if "helix" in trims else trims[0])]["C"][0, i0]
-                LC = np.diag(L[i0] @ Cs)
+                LC = np.diag(Cs @ L[i0])                      # (C L)_ii: error recursion
                 pred = np.abs(1 - q[i0] * LC)                 # trial 1 / trial 0 at ω0
                 asym = q[i0] * np.abs(1 - LC)                 # per trial, once learned
                 c = {"gain": g, "cutoff_hz": fc, "order": order, "sup": cert.sup,

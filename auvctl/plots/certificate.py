@@ -47,7 +47,7 @@ def _required(cert) -> float:
 
 def convergence_bound(cert, controller: str | None = None, fig=None):
     """Bode-style plot of what the certificate compares with its bound: the worst case over
-    the uncertainty set of |Q|·|1 − L_i C_ii(jω)| per axis and σ̄(Q(I − L C)) (black
+    the uncertainty set of |Q|·|1 − L_i C_ii(jω)| per axis and σ̄(Q(I − C L)) (black
     dashed), one panel per trim (columns) and base law (rows), against the bound (1, or
     1 − the margin a design asks for; red). Q's weighting |Q| is drawn grey, its cutoff and
     the disturbance line ω0 = 0.3 rad/s (Eqs. 34–35) marked and labelled, and each panel's
@@ -74,7 +74,7 @@ def convergence_bound(cert, controller: str | None = None, fig=None):
             for a, name in enumerate((*PATH_AXES, "coupled")):
                 ax.semilogx(cert.omega, b[:, a], color=AXIS_STYLE[name],
                             ls="--" if name == "coupled" else "-", lw=1.2,
-                            label=("coupled σ̄(Q(I − L·C))" if name == "coupled"
+                            label=("coupled σ̄(Q(I − C·L))" if name == "coupled"
                                    else f"{name}: |Q|·|1 − L·C|"))
             ax.semilogx(cert.omega, q, color="0.55", ls=(0, (1, 1.5)), lw=1.0,
                         label="|Q|: Q's weighting (zero-phase Butterworth)")
