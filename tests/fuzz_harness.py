@@ -40,6 +40,7 @@ import signal
 import stat
 import subprocess
 import sys
+import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -914,7 +915,17 @@ def generate(n: int, seed: int = 0, commands=None) -> list:
 
 # ----------------------------------------------------------------------------------- runner
 
+# netCDF4/HDF5 is not thread-safe: one case's files at a time, and no file preparation
+# while an in-process case (which reads and writes netCDF itself) runs
+_FILES = threading.RLock()
+
+
 def _prepare(case: Case, folder: Path, base: Base) -> None:
+    with _FILES:
+        _write_files(case, folder, base)
+
+
+def _write_files(case: Case, folder: Path, base: Base) -> None:
     for name, content in case.files.items():
         path = folder / name.rstrip("/")
         path.parent.mkdir(parents=True, exist_ok=True)
@@ -967,7 +978,8 @@ def run_case(case: Case, workdir, base: Base, *, mode: str = "subprocess",
     argv = _argv(case, folder, base)
     t0 = time.perf_counter()
     if mode == "inprocess" and not case.subprocess_only:
-        code, out, err = _in_process(argv)
+        with _FILES:
+            code, out, err = _in_process(argv)
     else:
         code, out, err = _subprocess(case, argv, folder, timeout)
     seconds = time.perf_counter() - t0
