@@ -311,3 +311,20 @@ def test_a_study_folder_in_use_is_refused_and_a_new_study_replaces_the_old(tmp_p
     assert doc["seed"] == 9 and doc["study"] == {"file": "montecarlo_study.json",
                                                 "journal": "montecarlo_journal.jsonl"}
     assert sorted(read_journal(d / "montecarlo_journal.jsonl")[1]) == [0, 1]
+
+
+def test_ctrl_c_keeps_the_samples_and_says_how_to_resume(tmp_path):
+    out = tmp_path / "study"
+    proc = subprocess.Popen([sys.executable, "-m", "auvctl", *CLI, "--runs", "40",
+                             "--workers", "2", "--out", str(out)], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    journal = out / "montecarlo_journal.jsonl"
+    t0 = time.monotonic()
+    while _lines(journal) < 3 and time.monotonic() - t0 < 120:
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130 and "Traceback" not in err
+    assert f"continue with: auvctl montecarlo --resume {out}" in err
+    assert err.strip().splitlines()[-1] == "auvctl montecarlo: interrupted"
+    assert _lines(journal) - 1 >= 2                     # the samples done are on disk

@@ -251,6 +251,12 @@ def run(args: argparse.Namespace) -> int:
                                                     file=sys.stderr))
     except ImportError as exc:
         raise FieldError("scheduler", args.scheduler, str(exc).splitlines()[0]) from None
+    except KeyboardInterrupt:
+        if out_dir is not None:
+            print(f"auvctl {NAME}: note: the finished samples are kept in "
+                  f"{out_dir / JOURNAL_FILE}; continue with: auvctl montecarlo --resume "
+                  f"{out_dir}", file=sys.stderr)
+        raise
     except StudyStopped as exc:
         again = (f"; continue it with: auvctl montecarlo --resume {out_dir}" if out_dir
                  else "; with --out DIR the finished samples are kept for --resume")
