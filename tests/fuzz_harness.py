@@ -520,7 +520,7 @@ PY_FLAGS = {"simulate": ["--trajectory", "--disturbance", "--model", "--ilc-meth
 def _base_argv(command: str, flag: str = "") -> list:
     argv = [command] if command != "auvctl" else []
     argv += CHEAP.get(command, [])
-    if flag == "--ilc-method" or flag == "--ilc-design":
+    if flag in ("--ilc-method", "--ilc-design", "--iterations"):    # used by a learner only
         argv += LEARNING
     return argv
 
@@ -551,7 +551,7 @@ def gen_number(rng, command, n):
                     ["plot", "{dir}/o", "--quiet", f"{flag}={value}"], expect,
                     {"o": _copy_run})
     return Case(f"{command}/number/{flag}/{value[:20]!r}/{n}",
-                _with(_base_argv(command), flag, value, rng), expect)
+                _with(_base_argv(command, flag), flag, value, rng), expect)
 
 
 def gen_vector(rng, command, n):
