@@ -702,15 +702,26 @@ def write_run_folder(out_dir, layout, payloads, config: dict) -> list:
     removed again and the :class:`WriteError` raised, so the folder holds no manifest.
     """
     out_dir = Path(out_dir)
-    with folder_lock(out_dir):
-        start_folder(out_dir, RUN_MANIFEST, RUN_OUTPUTS)
-        written = []
+    return _write_folder(out_dir, RUN_MANIFEST, RUN_OUTPUTS, config, payloads, indent=1,
+                         first=lambda: write_netcdf(out_dir / TIMESERIES_FILE, layout))
+
+
+def _write_folder(folder: Path, manifest: str, patterns, doc: dict, payloads, indent: int,
+                  first=None) -> list:
+    """The one way a folder is written: held (:func:`folder_lock`), the earlier run's
+    manifest and outputs removed (:func:`start_folder`), ``first()`` (a data file) and the
+    ``payloads`` written, then ``manifest`` last: ``doc`` with ``"outputs"`` naming them.
+    A :class:`WriteError` removes what this wrote. Returns the paths, the manifest last."""
+    written: list = []
+    with folder_lock(folder):
+        start_folder(folder, manifest, patterns)
         try:
-            written.append(write_netcdf(out_dir / TIMESERIES_FILE, layout))
-            _write_payloads(out_dir, payloads, written)
-            manifest = {**config, "outputs": [p.name for p in written]}
-            written.append(atomic_write_text(out_dir / RUN_MANIFEST,
-                                             to_json(manifest, indent=1) + "\n"))
+            if first is not None:
+                written.append(first())
+            _write_payloads(folder, payloads, written)
+            doc = {**doc, "outputs": [p.name for p in written]}
+            written.append(atomic_write_text(folder / manifest,
+                                             to_json(doc, indent=indent) + "\n"))
         except WriteError:
             _undo(written)
             raise
@@ -847,18 +858,8 @@ def write_montecarlo(result, folder, extra: dict | None = None) -> dict:
     saved = _saved_montecarlo(json.loads(to_json(doc)), samples, str(folder))
     payloads = [(MONTECARLO_SAMPLES, samples)]
     payloads += figure_payloads(montecarlo_figures(saved), dpi=120)
-    folder = Path(folder)
-    written: list = []
-    with folder_lock(folder):           # montecarlo.json, the manifest, last
-        start_folder(folder, MONTECARLO_FILE, MONTECARLO_OUTPUTS)
-        try:
-            _write_payloads(folder, payloads, written)
-            doc = {**doc, "outputs": [p.name for p in written]}
-            written.append(atomic_write_text(folder / MONTECARLO_FILE,
-                                             to_json(doc, indent=2) + "\n"))
-        except WriteError:
-            _undo(written)
-            raise
+    written = _write_folder(Path(folder), MONTECARLO_FILE, MONTECARLO_OUTPUTS, doc,
+                            payloads, indent=2)         # montecarlo.json, the manifest, last
     paths = [written[-1], *written[:-1]]
     return dict(zip(("json", "csv", "png"), (str(p) for p in paths), strict=True))
 

@@ -43,8 +43,6 @@ def _plain(obj):
         return obj.item()
     if isinstance(obj, np.ndarray):
         return obj.tolist()
-    if isinstance(obj, tuple):
-        return list(obj)
     raise TypeError(f"{type(obj).__name__} is not JSON-serialisable")
 
 

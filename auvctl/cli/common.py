@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import functools
+import json
 import os
 import re
 import sys
@@ -175,6 +176,25 @@ def spec_from_args(args: argparse.Namespace, base: RunSpec | None = None) -> Run
             print(f"auvctl {command}: warning: {one_line(w.message)}", file=sys.stderr)
         warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
     return spec
+
+
+def check_config_trust(command: str, field: str, path, trust: bool) -> None:
+    """Refuse a saved config (``--config``, a study's ``--resume``) that names a Python file
+    whose SHA-256 is not the recorded one (it would be executed), unless ``trust``
+    (--trust-config); then say which file runs. Imports nothing."""
+    from ..spec import untrusted_config_files
+    try:
+        raw = json.loads(Path(path).read_text("utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError, RecursionError):
+        return                         # files.load_config says what is wrong with it
+    for name, file, why in untrusted_config_files(raw):
+        flag = "--" + name.replace("_", "-")
+        if not trust:
+            raise FieldError(field, str(path), f"names {file!r} ({flag}), which would be "
+                             f"executed, but {why}; check the file and pass --trust-config "
+                             "to run it anyway")
+        print(f"auvctl {command}: note: --trust-config: executing {file!r} ({flag}): {why}",
+              file=sys.stderr)
 
 
 def check_out_dir(out: str) -> Path:

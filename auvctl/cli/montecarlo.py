@@ -8,7 +8,6 @@ LARC-2: two learning trials on DIARC per sample), and the start-up blend on
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import sys
 from pathlib import Path
@@ -22,13 +21,14 @@ from ..montecarlo import (
     run_montecarlo,
 )
 from ..report import montecarlo_lines, table
-from ..spec import FIELD_DOC, LEARNING, RunSpec, untrusted_config_files
+from ..spec import FIELD_DOC, LEARNING, RunSpec
 from ..workers import connect, disconnect, silence_dask
 from .common import (
     FLAGS,
     Progress,
     add_output_arguments,
     add_run_arguments,
+    check_config_trust,
     check_out_dir,
     given_fields,
     locks_out,
@@ -144,7 +144,7 @@ def _resumed(args: argparse.Namespace) -> tuple:
     if not path.is_file():
         raise FieldError("resume", args.resume, f"holds no {STUDY_FILE} (a study started by "
                          "auvctl montecarlo --out DIR writes it first)")
-    _check_trust(args, path)
+    check_config_trust(NAME, "resume", path, args.trust_config)
     try:
         cfg = files.load_config(path)
     except FieldError as exc:
@@ -157,23 +157,6 @@ def _resumed(args: argparse.Namespace) -> tuple:
         raise FieldError("resume", str(path), "has no valid 'montecarlo' record (runs, "
                          "seed)") from None
     return cfg["spec"], runs, seed, folder
-
-
-def _check_trust(args, path: Path) -> None:
-    """Refuse a study file that names a Python file whose SHA-256 is not the recorded one
-    (resuming would execute it), unless --trust-config. Imports nothing."""
-    try:
-        raw = json.loads(path.read_text("utf-8"))
-    except (OSError, UnicodeDecodeError, ValueError, RecursionError):
-        return                         # files.load_config says what is wrong with it
-    for field, file, why in untrusted_config_files(raw):
-        flag = "--" + field.replace("_", "-")
-        if not args.trust_config:
-            raise FieldError("resume", str(path), f"names {file!r} ({flag}), which would be "
-                             f"executed, but {why}; check the file and pass --trust-config to "
-                             "run it anyway")
-        print(f"auvctl {NAME}: note: --trust-config: executing {file!r} ({flag}): {why}",
-              file=sys.stderr)
 
 
 def _connect(address: str):
@@ -249,8 +232,6 @@ def run(args: argparse.Namespace) -> int:
                              resume=args.resume is not None,
                              log=lambda text: print(f"auvctl {NAME}: note: {text}",
                                                     file=sys.stderr))
-    except ImportError as exc:
-        raise FieldError("scheduler", args.scheduler, str(exc).splitlines()[0]) from None
     except KeyboardInterrupt:
         if out_dir is not None:
             print(f"auvctl {NAME}: note: the finished samples are kept in "

@@ -16,9 +16,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
 import sys
-from pathlib import Path
 
 from .. import budget, files
 from ..errors import FieldError
@@ -26,7 +24,6 @@ from ..learning import DEFAULT_KEEP_TRIALS, LearningError, learn
 from ..learning.driver import kept_count
 from ..report import format_report
 from ..simulator import simulate
-from ..spec import untrusted_config_files
 from ..startup import blend_info, blend_input
 from .common import (
     CONFIG_COMPATIBLE,
@@ -34,6 +31,7 @@ from .common import (
     Progress,
     add_output_arguments,
     add_run_arguments,
+    check_config_trust,
     check_out_dir,
     given_fields,
     locks_out,
@@ -90,7 +88,7 @@ def _spec(args):
         raise FieldError("config", args.config, f"cannot be combined with {', '.join(given)} "
                          "(the config fixes the run; only --out, --json and --sim-path may be "
                          "added)")
-    _check_config_trust(args)
+    check_config_trust(NAME, "config", args.config, args.trust_config)
     try:
         cfg = files.load_config(args.config)
     except FieldError as exc:          # the file's own complaint, on --config
@@ -99,22 +97,6 @@ def _spec(args):
     if hasattr(args, "sim_path"):
         spec = spec.replace(sim_path=args.sim_path)
     return spec, cfg
-
-
-def _check_config_trust(args) -> None:
-    """Refuse a config that names a Python file whose SHA-256 is not the recorded one (it
-    would be executed), unless --trust-config; then say which file runs. Imports nothing."""
-    try:
-        raw = json.loads(Path(args.config).read_text("utf-8"))
-    except (OSError, UnicodeDecodeError, ValueError, RecursionError):
-        return                         # files.load_config says what is wrong with it
-    for field, path, why in untrusted_config_files(raw):
-        if not getattr(args, "trust_config", False):
-            raise FieldError("config", args.config, f"names {path!r} (--{field.replace('_', '-')}"
-                             f"), which would be executed, but {why}; check the file and pass "
-                             "--trust-config to run it anyway")
-        print(f"auvctl {NAME}: note: --trust-config: executing {path!r} (--"
-              f"{field.replace('_', '-')}): {why}", file=sys.stderr)
 
 
 def _compare_record(cfg: dict, run) -> list:

@@ -86,7 +86,7 @@ def convergence_bound(cert, controller: str | None = None, fig=None):
                        label=f"Q cutoff 2π·{cert.cutoff_hz:g} Hz = {w_cut:.3g} rad/s")
             k, a = np.unravel_index(int(np.argmax(b)), b.shape)
             ax.plot([cert.omega[k]], [b[k, a]], "v", color="r" if b[k, a] >= req else "k",
-                    ms=6, label="sup over ω and the beliefs")
+                    ms=6, label="sup over ω and the candidate plants")
             ax.annotate(f"sup {b[k, a]:.3f}", (cert.omega[k], b[k, a]), xytext=(4, 5),
                         textcoords="offset points", fontsize=7)
             ax.set_ylim(0, max(1.15 * req, float(b.max()) * 1.08))
