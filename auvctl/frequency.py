@@ -62,6 +62,9 @@ How C is obtained here
   trim). Along a general curved path the loop is time-varying and this is a local model.
   The map has 9 inputs (η_ILC, η̇_ILC, η̈_ILC); a shift s carries its derivatives, so
   C(jω) = G_0(e^{jωdt}) + jω G_1(e^{jωdt}) + (jω)² G_2(e^{jωdt}), G_k the 3-input blocks.
+* **From recorded learning trials** (:func:`measure`, :mod:`auvctl.measured`): the change
+  of the error between trials against the change of the learned shift, less the belief
+  model's prediction: the model error the certificate adds with ``data``.
 * **From data** (:func:`empirical_response`): trials with a periodic multisine added on one
   shift axis at a time (with its exact derivatives), the response minus an unexcited trial,
   through ``scipy.signal.csd`` / ``welch``.
@@ -79,7 +82,7 @@ from scipy import signal
 
 from . import controllers as ctrl_mod
 from . import disturbance as dist_mod
-from . import reference, simulator
+from . import measured, reference, simulator
 from .caches import Cache
 from .compiled import cse_function
 from .conventions import OMEGA_DIST, TRIMS
@@ -597,13 +600,12 @@ def bounds(C, Q, L, omega=None) -> np.ndarray:
     3, 3); ``Q``: :func:`q_system`'s factors (or their FRD, :func:`q_frd`); ``L``: the serial
     law's three gains or a dynamic L's response (nω, 3, 3) on ``omega``.
     """
-    import control
     if omega is None:
         raise TypeError("bounds(C, Q, L, omega): since auvctl 0.4.1 Q is q_system's factors "
                         "(or q_frd) and omega the grid; bounds(C, q_gain, L) of 0.4.0 is gone")
     omega = np.asarray(omega, dtype=float)
     if isinstance(C, np.ndarray):
-        C = [control.frd(np.transpose(c, (1, 2, 0)), omega) for c in C]
+        C = [control_frd(c, omega) for c in C]
     Qf = _frd(Q, omega)
     Lf = _frd(l_system(L, omega), omega)
     return np.array([bound_response(c, Qf, Lf, omega) for c in C])
@@ -639,10 +641,22 @@ class Certificate:
     operating: str = "disturbed"
     learning_filter: str = ""
     required: float = 1.0
+    data: dict | None = None         # the measured model error (ModelError.to_dict())
 
     @property
     def sup(self) -> float:
         return max(e["sup"] for e in self.entries)
+
+    @property
+    def sup_model(self) -> float:
+        """The sup of the model rows only (the bound without the measured model error)."""
+        return max(e["sup"] for e in self.entries if e["trim"] != "measured")
+
+    @property
+    def sup_data(self) -> float | None:
+        """The sup of the rows with the measured model error (None without data)."""
+        rows = [e["sup"] for e in self.entries if e["trim"] == "measured"]
+        return max(rows) if rows else None
 
     @property
     def holds(self) -> bool:
@@ -688,7 +702,23 @@ class Certificate:
                 "required": float(self.required),
                 "holds": bool(self.holds), "sup": float(self.sup),
                 "margin": float(self.margin), "seconds": float(self.seconds),
+                "sup_model": float(self.sup_model), "sup_data": self.sup_data,
+                "model_error": self.data, "covers": self.covers(),
                 "entries": [dict(e) for e in self.entries]}
+
+    def covers(self) -> str:
+        """What the verdict is a sufficient condition for, in one sentence."""
+        base = ("the frozen linearised trial map of each trim over the candidate plants "
+                "around the belief")
+        if self.data is None:
+            return (base + "; the model error (what the linearisation misses: the real "
+                    "plant, DIARC's adaptation between trials) is not covered — give --data")
+        pairs = len(self.data.get("pairs", []))
+        drift = ("the change of the map between them included" if pairs > 1 else
+                 "the change of the map between trials not measured")
+        return (base + f", plus the model error measured on {pairs} pair(s) of recorded "
+                f"trials ({drift}), assumed no larger, relative to |C|, where they did not "
+                "excite the loop")
 
     def format(self) -> str:
         lines = [f"ILC convergence certificate — {self.scenario}",
@@ -705,17 +735,23 @@ class Certificate:
             flag = "" if e["sup"] < self.required else "  FAILS"
             lines.append(f"{e['controller']:6s} {e['trim']:9s} {e['axis']:9s} {e['sup']:7.4f} "
                          f"{e['omega_peak']:11.4g} {e['at_omega0']:7.4f}  {e['draw']}{flag}")
+        if self.data is not None:
+            lines.append(measured.describe(self.data))
         verdict = "HOLDS" if self.holds else "DOES NOT HOLD"
         need = "" if self.required == 1.0 else f", required < {self.required:.2f}"
-        lines.append(f"certificate {verdict}: sup = {self.sup:.4f}, margin = {self.margin:+.4f}"
-                     f"{need} ({self.seconds:.1f} s)")
+        with_data = ("" if self.sup_data is None else
+                     f" (model rows {self.sup_model:.4f}, with the measured error "
+                     f"{self.sup_data:.4f})")
+        lines.append(f"certificate {verdict}: sup = {self.sup:.4f}{with_data}, margin = "
+                     f"{self.margin:+.4f}{need} ({self.seconds:.1f} s)")
+        lines.append(f"sufficient condition for {self.covers()}")
         return "\n".join(lines)
 
 
 def certify(scenario: Scenario | None = None, gains=None, cutoff_hz: float | None = None,
             order: int | None = None, controllers=("diarc", "ismc"), trims=TRIMS,
             n_random: int = 3, seed: int = 0, omega=None,
-            operating: str = "disturbed") -> Certificate:
+            operating: str = "disturbed", data=None) -> Certificate:
     """Check the sufficient conditions |Q|·|1 − L_i C_ii| < 1 per axis and
     σ̄(Q(I − C L)) < 1 at every frequency up to Nyquist, every trim, every candidate plant of
     :func:`uncertainty_set` (around the scenario's belief) and every base law.
@@ -725,22 +761,54 @@ def certify(scenario: Scenario | None = None, gains=None, cutoff_hz: float | Non
     three trims. Only what a user has is read (:func:`model_scenario`): the belief and the
     disturbance model at zero phases, never the scenario's true plant or drawn phases. The
     linearisations are cached, so a sweep of cutoffs or orders only recomputes Q.
+
+    ``data``: recorded learning trials (a :class:`auvctl.measured.Record`, or a
+    :class:`auvctl.measured.ModelError` already measured): the measured model error is
+    added to the bound of the recorded base law (:func:`certificate`); without it the
+    certificate says that the model error is not covered.
     """
     t0 = time.perf_counter()
     base = scenario or _default_scenario()
     gains, cutoff_hz, order = _design(gains, cutoff_hz, order)
     resp = responses(base, controllers, trims, n_random, seed, omega, operating)
+    if isinstance(data, measured.Record):
+        data = measure(resp, data)
     return certificate(resp, gains, cutoff_hz, order, base, seconds=time.perf_counter() - t0,
-                       source=design_defaults()["source"], operating=operating)
+                       source=design_defaults()["source"], operating=operating, data=data)
+
+
+def measure(resp: dict, rec) -> measured.ModelError:
+    """The model error of recorded trials ``rec`` (:class:`auvctl.measured.Record`)
+    against the belief's linearisations in ``resp`` (:func:`responses`) of the law they were
+    recorded with: measured against every trim, the trim that explains the data best (the
+    smallest largest ρ) is kept — the linearisation of the path the trials ran on."""
+    name = ctrl_mod.make(rec.base or "diarc").name
+    lins = {trim: r["lin"] for (law, trim), r in resp.items() if law == name}
+    if not lins:
+        raise FieldError("data", rec.source, f"was recorded with base law {name}, which is "
+                         f"not certified here (laws: "
+                         f"{', '.join(sorted({law for law, _ in resp}))}); give --base {name}")
+    best = None
+    for trim, lin in lins.items():
+        me = measured.model_error(rec, lin.response, trim)
+        if best is None or me.rho.max() < best.rho.max():
+            best = me
+    return best
 
 
 def certificate(resp: dict, L, cutoff_hz: float, order: int, scenario: Scenario,
-                learning_filter: str = "", required: float = 1.0, **kw) -> Certificate:
+                learning_filter: str = "", required: float = 1.0, data=None,
+                **kw) -> Certificate:
     """The certificate of a learning filter ``L`` and Q (``cutoff_hz``, ``order``) over the
     responses ``resp`` of :func:`responses`: :func:`bounds` at every frequency, trim, belief
     and base law. ``L`` is the serial law's three gains or a dynamic L (nω, 3, 3) on the
     responses' grid (then ``learning_filter`` names it). The one certificate: :func:`certify`
-    and :func:`auvctl.learning.design` both build theirs here."""
+    and :func:`auvctl.learning.design` both build theirs here.
+
+    With ``data`` (a :class:`auvctl.measured.ModelError`, :func:`measure`) the recorded
+    law gets four more rows, trim ``measured``: the belief's loop at the trim the data
+    matched with the measured error added, |Q|·(|1 − (C L)_ii| + |L_ii|·ρ_i·|C_ii|) per axis
+    and σ̄(Q(I − C L)) + |Q|·σ̄(L)·ρ_c·σ̄(C) coupled (:func:`data_bounds`)."""
     static = np.ndim(L) == 1
     gains = tuple(float(g) for g in L) if static else ()
     entries, curves, lc = [], {}, {}
@@ -760,10 +828,59 @@ def certificate(resp: dict, L, cutoff_hz: float, order: int, scenario: Scenario,
                             "sup": float(b[d, k, a]), "omega_peak": float(om[k]),
                             "draw": labels[d], "at_omega0": float(b[:, i0, a].max()),
                             "gain": gains[a] if static and a < 3 else None})
+    if data is not None:
+        entries += _data_entries(resp, Q, L, data, curves)
     return Certificate(gains=gains, cutoff_hz=cutoff_hz, order=order, dt=scenario.dt,
                        scenario=scenario.label, draws=list(labels or []), omega=om,
                        entries=entries, curves=curves, lc=lc, learning_filter=learning_filter,
-                       required=required, **kw)
+                       required=required, data=data.to_dict() if data is not None else None,
+                       **kw)
+
+
+def data_bounds(C, Q, L, omega, rho, rho_coupled: float) -> np.ndarray:
+    """The bound of one loop with a measured relative model error, shape (nω, 4): per axis
+    |Q|·(|1 − (C L)_ii| + |L_ii|·ρ_i·|C_ii|), coupled σ̄(Q(I − C L)) + |Q|·σ̄(L)·ρ_c·σ̄(C)
+    (triangle inequality on C_true = C + ΔC with |ΔC_ii| ≤ ρ_i|C_ii|, σ̄(ΔC) ≤ ρ_c σ̄(C)):
+    :func:`bound_response` plus the error term, by FRD arithmetic and
+    ``control.singular_values_response``."""
+    import control
+    Qf, Lf = _frd(Q, omega), _frd(l_system(L, omega), omega)
+    model = bound_response(C, Qf, Lf, omega)
+    q = np.abs(Qf.frdata[0, 0])
+    c_ii = np.abs(np.diagonal(C.frdata, axis1=0, axis2=1))               # (nω, 3)
+    l_ii = np.abs(np.diagonal(Lf.frdata, axis1=0, axis2=1))
+    sv_c = control.singular_values_response(C, omega).frdata[0, 0].real
+    sv_l = control.singular_values_response(Lf, omega).frdata[0, 0].real
+    err = np.concatenate([q[:, None] * l_ii * np.asarray(rho)[None] * c_ii,
+                          (q * sv_l * rho_coupled * sv_c)[:, None]], axis=1)
+    return model + err
+
+
+def _data_entries(resp, Q, L, data, curves) -> list:
+    name = ctrl_mod.make(data.base or "diarc").name
+    r = resp[(name, data.trim)]
+    om = r["omega"]
+    C = r["frd"][0] if "frd" in r else control_frd(r["C"][0], om)    # draw 0: the belief
+    b = data_bounds(C, Q, L, om, data.rho, data.rho_coupled)
+    curves[(name, "measured")] = b
+    i0 = int(np.argmin(np.abs(om - OMEGA_DIST)))
+    rho = (*data.rho, data.rho_coupled)
+    out = []
+    for a, axis in enumerate((*AXES, "coupled")):
+        k = int(np.argmax(b[:, a]))
+        out.append({"controller": name, "trim": "measured", "axis": axis,
+                    "sup": float(b[k, a]), "omega_peak": float(om[k]),
+                    "draw": f"belief at {data.trim} + measured error",
+                    "at_omega0": float(b[i0, a]), "rho": float(rho[a]),
+                    "model_trim": data.trim,
+                    "gain": float(np.asarray(L)[a]) if np.ndim(L) == 1 and a < 3 else None})
+    return out
+
+
+def control_frd(c: np.ndarray, omega):
+    """A (nω, 3, 3) response as a 3×3 ``control.FrequencyResponseData``."""
+    import control
+    return control.frd(np.transpose(c, (1, 2, 0)), np.asarray(omega, dtype=float))
 
 
 def sweep(cutoffs_hz=(0.05, 0.1, 0.25, 0.5, 1.0, 2.0), orders=(1, 2, 4), **kw) -> list[dict]:

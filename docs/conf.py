@@ -70,6 +70,7 @@ API_MODULES: list[tuple[str, str]] = [
     ("auvctl.learning.filters", "Q filter, start-up taper, held input, FFT filters"),
     ("auvctl.learning.serial", "the paper's serial law (Eq. 4)"),
     ("auvctl.frequency", "closed-loop linearisation and the convergence certificate"),
+    ("auvctl.measured", "the model error measured on recorded learning trials"),
     ("auvctl.learning.surrogate", "the belief model: Ĉ(jω), filter banks, trial replay"),
     ("auvctl.learning.model", "model-based learning with virtual trials"),
     ("auvctl.learning.robust", "learning what repeats"),

@@ -36,7 +36,8 @@ FLAGS = {
     # study and output options
     "runs": "--runs", "workers": "--workers", "scheduler": "--scheduler", "cases": "--cases",
     "out": "--out", "config": "--config", "resume": "--resume", "trust_config": "--trust-config",
-    "keep_trials": "--keep-trials",
+    "keep_trials": "--keep-trials", "data": "--data", "data_trials": "--data-trials",
+    "margin": "--margin",
 }
 METAVARS = {
     "trajectory": "{combined,helical,FILE.py:FUNC}", "disturbance": "{none,1,2,model,FILE.py:FUNC}",

@@ -31,6 +31,7 @@ from .common import (
     spec_from_args,
     use_agg,
 )
+from .data import add_data_arguments, data_record, data_spec
 
 NAME = "ilc-check"
 FIELDS = ("trajectory", "disturbance", "dt", "deviation", "seed", "model", "vehicle", "gains",
@@ -43,6 +44,7 @@ def register(sub) -> None:
     add_run_arguments(p, FIELDS, helps={
         "base": "certify the learning on this base dynamics law only: diarc (the paper's "
                 "LARC) or ismc (default: both, each in its own rows)"})
+    add_data_arguments(p)
     add_output_arguments(p, "write ilc_certificate_bound.png, ilc_certificate_nyquist.png, "
                             "certificate.txt and certificate.json here")
     p.set_defaults(func=run)
@@ -50,15 +52,19 @@ def register(sub) -> None:
 
 @locks_out(NAME)
 def run(args: argparse.Namespace) -> int:
-    spec = spec_from_args(args, RunSpec(duration=1000.0))
+    base, folder = data_spec(NAME, args, RunSpec(duration=1000.0))
+    spec = spec_from_args(args, base)
     out_dir = check_out_dir(args.out) if args.out is not None else None
+    data = data_record(args, folder, spec.base)
     built = spec.build()
     print_warnings(NAME, built)
-    # the base laws with the spec's gains (--gains), as the learning runs use them
-    laws = tuple(spec.base_law(b) for b in ((spec.base,) if hasattr(args, "base") else BASES))
+    # the base laws with the spec's gains (--gains), as the learning runs use them; with
+    # --data the law the trials were recorded on
+    one = hasattr(args, "base") or data is not None
+    laws = tuple(spec.base_law(b) for b in ((spec.base,) if one else BASES))
     cfg = spec.learning_law()
     cert = certify(built.scenario, gains=cfg.gains, cutoff_hz=cfg.cutoff_hz, order=cfg.order,
-                   controllers=laws)
+                   controllers=laws, data=data)
     if out_dir is not None:
         use_agg()
         payloads = files.figure_payloads(files.certificate_figures(cert))

@@ -9,7 +9,10 @@ frequency-domain certificate (sup of |Q|·|1 − L·C| and σ̄ of the coupled m
 certificate and the predicted contraction; exit 0 when a certified design exists, 1 when not,
 2 on bad input or, with --strict, on a pre-run warning (gains or disturbance that do not fit
 the vehicle; nothing is computed). With no options: the paper's helical dive with
-Disturbance 1, base DIARC.
+Disturbance 1, base DIARC. --data DIR (recorded learning trials, simulate --controller larc
+--out DIR) adds the model error they measure to every candidate's bound and prints the
+measured per-trial contraction; the law, vehicle, trajectory and belief are then the
+recorded ones. The truth is never read.
 """
 
 from __future__ import annotations
@@ -29,6 +32,7 @@ from .common import (
     print_warnings,
     spec_from_args,
 )
+from .data import add_data_arguments, data_record, data_spec
 
 NAME = "ilc-design"
 FIELDS = ("trajectory", "disturbance", "dt", "deviation", "seed", "model", "vehicle", "gains",
@@ -41,6 +45,7 @@ def register(sub) -> None:
     add_run_arguments(p, FIELDS)
     p.add_argument("--margin", default="0.1",
                    help="certificate margin: every bound must be <= 1 - margin (default 0.1)")
+    add_data_arguments(p)
     add_output_arguments(p, "write design.txt and design.json here")
     p.set_defaults(func=run)
 
@@ -57,12 +62,14 @@ def _margin(text: str) -> float:
 
 @locks_out(NAME)
 def run(args: argparse.Namespace) -> int:
-    spec = spec_from_args(args, RunSpec(duration=1000.0))
+    base, folder = data_spec(NAME, args, RunSpec(duration=1000.0))
+    spec = spec_from_args(args, base)
     margin = _margin(args.margin)
     out_dir = check_out_dir(args.out) if args.out is not None else None
+    data = data_record(args, folder, spec.base)
     built = spec.build()
     print_warnings(NAME, built)
-    d = design(built.scenario, base=spec.base_law(), margin=margin)
+    d = design(built.scenario, base=spec.base_law(), margin=margin, data=data)
     if out_dir is not None:
         files.write_payloads(out_dir, [("design.txt", d.format() + "\n"),
                                        ("design.json", files.to_json(d.to_dict(), indent=1)

@@ -46,6 +46,7 @@ class Design:
     asymptotic: dict = field(default_factory=dict)
     candidates: list = field(default_factory=list)
     seconds: float = 0.0
+    model_error: dict | None = None      # measured on recorded trials (ModelError.to_dict())
 
     @property
     def entries(self) -> list:
@@ -91,7 +92,10 @@ class Design:
                 "margin": self.margin, "sup": self.sup, "holds": self.holds,
                 "entries": self.entries, "predicted": self.predicted,
                 "asymptotic": self.asymptotic, "candidates": self.candidates,
-                "seconds": self.seconds, "certificate": self.certificate.to_dict()}
+                "seconds": self.seconds, "model_error": self.model_error,
+                "sup_model": self.certificate.sup_model,
+                "sup_data": self.certificate.sup_data,
+                "certificate": self.certificate.to_dict()}
 
     def format(self) -> str:
         lines = [f"Model-based ILC design — {self.scenario}, base {self.base}",
@@ -104,13 +108,17 @@ class Design:
         if self.asymptotic:
             lines.append("  per trial once learned, Q·|1 − (LC)_ii|: " + ", ".join(
                 f"{a} {self.asymptotic[a]:.4f}" for a in PATH_AXES))
+        c = self.certificate
+        lines.append(f"bound without the model error {c.sup_model:.4f}" + (
+            "; the model error is not covered (no recorded trials: --data)"
+            if c.sup_data is None else f", with the measured model error {c.sup_data:.4f}"))
         lines.append(f"design ({len(self.candidates)} candidates) in {self.seconds:.1f} s")
         return "\n".join(lines)
 
 
 def design(scenario: Scenario | None = None, base: str = "diarc", margin: float = 0.1,
            gains=(0.5, 0.75, 1.0), cutoffs_hz=(0.1, 0.15), orders=(2,),
-           n_random: int = 3, trims=TRIMS) -> Design:
+           n_random: int = 3, trims=TRIMS, data=None) -> Design:
     """Choose L = γ·Ĉ⁻¹ and Q (cutoff, order) minimising the predicted contraction at ω0
     (the largest axis) subject to the certificate sup < 1 − ``margin`` over the uncertainty
     set around the belief (:func:`auvctl.frequency.responses`,
@@ -123,6 +131,11 @@ def design(scenario: Scenario | None = None, base: str = "diarc", margin: float 
     measured noise floor grows (:class:`auvctl.learning.SerialILC` notes), which the
     certificate does not see.
 
+    ``data``: recorded learning trials on ``base`` (:class:`auvctl.measured.Record` or
+    a measured :class:`auvctl.measured.ModelError`): every candidate's certificate then
+    carries the measured model error (:func:`auvctl.frequency.certificate`), and the design
+    records it with the measured per-trial contraction.
+
     Default: the paper's helical dive with Disturbance 1, base DIARC.
     """
     from .driver import belief_scenario
@@ -131,6 +144,8 @@ def design(scenario: Scenario | None = None, base: str = "diarc", margin: float 
     lins = belief_linearization(belief_scenario(sc), base)
     resp = freq.responses(sc, (base,), trims, n_random)
     name = ctrl_mod.make(base).name
+    if data is not None and not hasattr(data, "rho"):
+        data = freq.measure(resp, data)
     om = resp[(name, trims[0])]["omega"]
     Ch = nominal_response(lins, om)
     i0 = int(np.argmin(np.abs(om - OMEGA_DIST)))
@@ -141,7 +156,7 @@ def design(scenario: Scenario | None = None, base: str = "diarc", margin: float 
             for g in gains:
                 L = inverse_filter(Ch, g)
                 cert = freq.certificate(resp, L, fc, order, sc, learning_filter=f"{g:g}·Ĉ⁻¹(jω)",
-                                        required=1.0 - margin)
+                                        required=1.0 - margin, data=data)
                 # prediction: the belief's own loop (first draw "exact": plant = belief)
                 Cs = resp[(name, "helix" if "helix" in trims else trims[0])]["C"][0, i0]
                 LC = np.diag(Cs @ L[i0])                      # (C L)_ii: error recursion
@@ -159,4 +174,5 @@ def design(scenario: Scenario | None = None, base: str = "diarc", margin: float 
                   order=chosen["order"], margin=margin, certificate=chosen["certificate"],
                   predicted=chosen["predicted"], asymptotic=chosen["asymptotic"],
                   candidates=[{k: v for k, v in c.items() if k != "certificate"} for c in cands],
-                  seconds=time.perf_counter() - t0)
+                  seconds=time.perf_counter() - t0,
+                  model_error=data.to_dict() if data is not None else None)
