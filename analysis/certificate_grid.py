@@ -136,7 +136,7 @@ def figure(rows: list, path: Path) -> None:
         ax.grid(True, which="both", alpha=0.3)
         ax.text(0.98, 0.03, "accepted ←|→ refused", transform=ax.transAxes, ha="right",
                 fontsize=8)
-    axes[0].set_ylabel("largest trial-to-trial ratio of the total MAE (5 trials)")
+    axes[0].set_ylabel("largest trial-to-trial ratio of the total MAE\n(5 trials; clipped at 3)")
     from matplotlib.lines import Line2D
     axes[1].legend(handles=[
         Line2D([], [], marker="o", ls="", color="tab:green", label="converges (≤ 2 % rise)"),

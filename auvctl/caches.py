@@ -40,6 +40,9 @@ class Cache:
         self._data: OrderedDict = OrderedDict()
         _REGISTRY[name] = self
 
+    def contains(self, key) -> bool:
+        return key in self._data
+
     def get(self, key, make: Callable[[], object]):
         """The entry for ``key``, made by ``make()`` on a miss."""
         if key in self._data:

@@ -1746,11 +1746,12 @@ def certificate_layout(cert) -> Layout:
     trim the worst-case bound (``bound``: ω × axis incl. "coupled") and L_i·C_ii(jω) of every
     belief (``lc_real``, ``lc_imag``); the rest of the certificate as JSON in the attributes
     (``certificate_json``)."""
-    keys = list(cert.curves)
+    keys = [k for k in cert.curves if k in cert.lc]     # the model rows (not "measured")
     laws = list(dict.fromkeys(k[0] for k in keys))
     trims = list(dict.fromkeys(k[1] for k in keys))
     bound, real, imag = [], [], []
-    for (law, trim), b in cert.curves.items():
+    for law, trim in keys:
+        b = cert.curves[(law, trim)]
         at = (laws.index(law), trims.index(trim))
         bound.append((at, b))
         real.append((at, np.real(cert.lc[(law, trim)])))
@@ -1877,6 +1878,12 @@ def cached_certificate(use_cache: bool = True, **kw):
 
 
 def certificate_figures(cert) -> dict:
-    """{stem: Figure}: ``ilc_certificate_bound`` and ``ilc_certificate_nyquist``."""
-    return {"ilc_certificate_bound": plots.convergence_bound(cert),
+    """{stem: Figure}: ``ilc_certificate_bound`` and ``ilc_certificate_nyquist``, and for a
+    computed certificate (one with its loop maps) ``ilc_certificate_sigma`` and
+    ``ilc_certificate_loops`` (python-control's singular-value and Nyquist plots)."""
+    figs = {"ilc_certificate_bound": plots.convergence_bound(cert),
             "ilc_certificate_nyquist": plots.nyquist_disc(cert)}
+    if getattr(cert, "maps", None):
+        figs["ilc_certificate_sigma"] = plots.singular_values(cert)
+        figs["ilc_certificate_loops"] = plots.loop_nyquist(cert)
+    return figs

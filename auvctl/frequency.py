@@ -96,6 +96,13 @@ from .params import AUVParams, Deviation
 from .reference import path_angles
 from .scenarios import Scenario
 
+MONOTONE_TRIALS = 5     # trials over which the monotone check follows the recursion (the
+                        # horizon; the contraction bound covers every trial)
+MONOTONE_FLOOR = 0.01   # the monotone check follows a trial's error down to this fraction of
+                        # trial 0's (per axis): below it a predicted rise is of an error the
+                        # trials no longer resolve (the part that does not repeat is larger;
+                        # with --data the measured one is used where it is larger)
+DISC_POINTS = 16        # points on the circle |ΔC_ii| = ρ|C_ii| the monotone check samples
 TRIM_DURATION = 400.0                # s of undisturbed trim run before linearising
 AVG_EVERY = 50                       # samples between the states of an averaged model
 AVG_SPAN = 2 * math.pi / 0.1         # s: one period of the paper's slowest disturbance line
@@ -228,12 +235,21 @@ def l_system(L, omega=None):
     return control.frd(np.transpose(L, (1, 2, 0)), np.asarray(omega, dtype=float), **names)
 
 
+def loop_map(C, Q, L, omega):
+    """The trial map M = Q·(I − C·L) of one loop as a 3×3 ``control.FrequencyResponseData``
+    (FRD arithmetic on ``C``, ``Q`` and ``L``: python-control systems or FRDs on ``omega``)."""
+    M = _frd(Q, omega) * (_identity(omega) - C * _frd(L, omega))
+    M.set_inputs(list(OUTPUT_NAMES))
+    M.set_outputs(list(OUTPUT_NAMES))
+    return M
+
+
 def bound_response(C, Q, L, omega) -> np.ndarray:
     """The convergence bounds of one loop, shape (nω, 4): per axis |Q|·|1 − (C L)_ii| and the
     coupled σ̄(Q(I − C L)), by FRD arithmetic on ``C`` (3×3 FRD), ``Q`` and ``L``
     (python-control systems or FRDs on ``omega``) and ``control.singular_values_response``."""
     import control
-    M = _frd(Q, omega) * (_identity(omega) - C * _frd(L, omega))
+    M = loop_map(C, Q, L, omega)
     per_axis = np.abs(np.diagonal(M.frdata, axis1=0, axis2=1))        # (nω, 3)
     sv = control.singular_values_response(M, omega).frdata[0, 0].real  # σ̄: largest first
     return np.concatenate([per_axis, sv[:, None]], axis=1)
@@ -558,37 +574,62 @@ _RESP_CACHE = Cache("responses", 64)
 
 def responses(scenario: Scenario | None = None, controllers=("diarc", "ismc"), trims=TRIMS,
               n_random: int = 3, seed: int = 0, omega=None,
-              operating: str = "disturbed") -> dict:
+              operating: str = "disturbed", workers: int = 1) -> dict:
     """C(jω) over the uncertainty set around the scenario's belief: {(controller, trim):
     {"omega", "labels", "C" (n_draw, nω, 3, 3), "frd" (one 3×3 FRD per draw), "lin":
     Linearization of the ``exact`` plant (= the belief)}} (cached). Only
-    :func:`model_scenario` of ``scenario`` is read, and it is also the cache key."""
+    :func:`model_scenario` of ``scenario`` is read, and it is also the cache key.
+
+    ``workers`` > 1 computes the (law, trim) sets not yet cached in that many forked
+    processes (the trim runs and Jacobians are independent); the numbers are the same."""
     model = model_scenario(scenario or _default_scenario())
     omega = default_grid(model.dt) if omega is None else np.asarray(omega, dtype=float)
-    draws = uncertainty_set(model.belief, n_random, seed)
-    out = {}
+    keys = {}
     for controller in controllers:
-        name = ctrl_mod.make(controller).name
+        law = ctrl_mod.make(controller)
         for trim in trims:
-            law = ctrl_mod.make(controller)
-            key = (*simulator.loop_key(model, law), repr(model.to_dict()), trim, n_random, seed,
-                   omega.tobytes(), operating)
-            out[(name, trim)] = _RESP_CACHE.get(key, lambda c=controller, tr=trim: _response_set(
-                model, c, tr, draws, omega, operating))
-    return out
+            keys[(law.name, trim)] = (controller, (
+                *simulator.loop_key(model, law), repr(model.to_dict()), trim, n_random, seed,
+                omega.tobytes(), operating))
+    jobs = [(model, c, trim, n_random, seed, omega, operating)
+            for (_, trim), (c, key) in keys.items() if not _RESP_CACHE.contains(key)]
+    if workers > 1 and len(jobs) > 1:
+        for job, r in zip(jobs, _in_processes(jobs, workers), strict=True):
+            _RESP_CACHE.get(keys[(ctrl_mod.make(job[1]).name, job[2])][1],
+                            lambda r=r: _with_frds(r, model))
+    return {nt: _RESP_CACHE.get(key, lambda c=c, tr=nt[1]: _with_frds(
+        _response_set(model, c, tr, n_random, seed, omega, operating), model))
+        for nt, (c, key) in keys.items()}
 
 
-def _response_set(model, controller, trim, draws, omega, operating) -> dict:
+def _in_processes(jobs: list, workers: int) -> list:
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+    ctx = multiprocessing.get_context("fork")      # the children inherit the loaded loops
+    with ProcessPoolExecutor(min(workers, len(jobs)), mp_context=ctx) as pool:
+        return list(pool.map(_response_job, jobs))
+
+
+def _response_job(job) -> dict:
+    return _response_set(*job)
+
+
+def _with_frds(r: dict, model) -> dict:
+    """A response set with its FRDs (python-control objects are built in the parent)."""
+    return {**r, "frd": [control_frd(c, r["omega"]) for c in r["C"]], "_base": model}
+
+
+def _response_set(model, controller, trim, n_random, seed, omega, operating) -> dict:
     t0 = time.perf_counter()
-    frds, lins = [], []
+    draws = uncertainty_set(model.belief, n_random, seed)
+    lins, C = [], []
     for d in draws:
         lin = linearize(trim, controller, model, draw=d.label, operating=operating,
                         plant=d.plant)
-        frds.append(lin.frd(omega))
+        C.append(np.transpose(lin.frd(omega).frdata, (2, 0, 1)))
         lins.append(lin)
-    C = np.array([np.transpose(f.frdata, (2, 0, 1)) for f in frds])
-    return {"omega": omega, "labels": [d.label for d in draws], "C": C, "frd": frds,
-            "lin": lins[0], "seconds": time.perf_counter() - t0, "_base": model}
+    return {"omega": omega, "labels": [d.label for d in draws], "C": np.array(C),
+            "lin": lins[0], "seconds": time.perf_counter() - t0}
 
 
 def bounds(C, Q, L, omega=None) -> np.ndarray:
@@ -642,6 +683,11 @@ class Certificate:
     learning_filter: str = ""
     required: float = 1.0
     data: dict | None = None         # the measured model error (ModelError.to_dict())
+    horizon: int = MONOTONE_TRIALS   # trials the monotone check follows
+    # (law, trim) → (label, M): the trial map Q(I − C·L) of the worst candidate plant (by
+    # the coupled bound) as a python-control FRD; not saved (a certificate read back from a
+    # file has none)
+    maps: dict = field(default_factory=dict, repr=False)
 
     @property
     def sup(self) -> float:
@@ -685,11 +731,13 @@ class Certificate:
                 f"{self.cutoff_hz:g} Hz, laws {', '.join(laws)}, {len(self.entries)} entries; "
                 ".format(), .to_dict())")
 
-    def entry(self, controller: str, trim: str, axis: str) -> dict:
+    def entry(self, controller: str, trim: str, axis: str, check: str = "contraction"
+              ) -> dict:
         for e in self.entries:
-            if (e["controller"], e["trim"], e["axis"]) == (controller, trim, axis):
+            if (e["controller"], e["trim"], e["axis"], e.get("check", "contraction")) == (
+                    controller, trim, axis, check):
                 return e
-        raise KeyError((controller, trim, axis))
+        raise KeyError((controller, trim, axis, check))
 
     def to_dict(self) -> dict:
         return {"gains": list(self.gains), "cutoff_hz": self.cutoff_hz, "order": self.order,
@@ -703,20 +751,22 @@ class Certificate:
                 "holds": bool(self.holds), "sup": float(self.sup),
                 "margin": float(self.margin), "seconds": float(self.seconds),
                 "sup_model": float(self.sup_model), "sup_data": self.sup_data,
-                "model_error": self.data, "covers": self.covers(),
+                "model_error": self.data, "covers": self.covers(), "horizon": self.horizon,
                 "entries": [dict(e) for e in self.entries]}
 
     def covers(self) -> str:
         """What the verdict is a sufficient condition for, in one sentence."""
-        base = ("the frozen linearised trial map of each trim over the candidate plants "
-                "around the belief")
+        what = (f"convergence of the trials (contraction rows) and a decrease of each axis' "
+                f"error over the first {self.horizon} trials down to "
+                f"{MONOTONE_FLOOR:.0%} of trial 0 (monotone rows), for the frozen linearised "
+                "trial map of each trim over the candidate plants around the belief")
         if self.data is None:
-            return (base + "; the model error (what the linearisation misses: the real "
+            return (what + "; the model error (what the linearisation misses: the real "
                     "plant, DIARC's adaptation between trials) is not covered — give --data")
         pairs = len(self.data.get("pairs", []))
         drift = ("the change of the map between them included" if pairs > 1 else
                  "the change of the map between trials not measured")
-        return (base + f", plus the model error measured on {pairs} pair(s) of recorded "
+        return (what + f", plus the model error measured on {pairs} pair(s) of recorded "
                 f"trials ({drift}), assumed no larger, relative to |C|, where they did not "
                 "excite the loop")
 
@@ -729,12 +779,16 @@ class Certificate:
                  f"points); {len(self.draws)} candidate plants around the belief per trim; "
                  f"operating point: "
                  f"{self.operating}",
-                 f"{'law':6s} {'trim':9s} {'axis':9s} {'sup':>7s} {'at ω rad/s':>11s} "
-                 f"{'@0.3':>7s}  worst plant"]
+                 f"{'law':6s} {'trim':9s} {'axis':9s} {'check':11s} {'sup':>7s} "
+                 f"{'at ω rad/s':>11s} {'@0.3':>7s}  worst plant"]
         for e in self.entries:
             flag = "" if e["sup"] < self.required else "  FAILS"
-            lines.append(f"{e['controller']:6s} {e['trim']:9s} {e['axis']:9s} {e['sup']:7.4f} "
-                         f"{e['omega_peak']:11.4g} {e['at_omega0']:7.4f}  {e['draw']}{flag}")
+            mono = e.get("check") == "monotone"
+            at = f"trial {e['trial']}" if mono else f"{e['omega_peak']:.4g}"
+            at0 = "" if mono else f"{e['at_omega0']:.4f}"
+            lines.append(f"{e['controller']:6s} {e['trim']:9s} {e['axis']:9s} "
+                         f"{e.get('check', 'contraction'):11s} {e['sup']:7.4f} "
+                         f"{at:>11s} {at0:>7s}  {e['draw']}{flag}")
         if self.data is not None:
             lines.append(measured.describe(self.data))
         verdict = "HOLDS" if self.holds else "DOES NOT HOLD"
@@ -751,7 +805,8 @@ class Certificate:
 def certify(scenario: Scenario | None = None, gains=None, cutoff_hz: float | None = None,
             order: int | None = None, controllers=("diarc", "ismc"), trims=TRIMS,
             n_random: int = 3, seed: int = 0, omega=None,
-            operating: str = "disturbed", data=None) -> Certificate:
+            operating: str = "disturbed", data=None,
+            horizon: int = MONOTONE_TRIALS, workers: int = 1) -> Certificate:
     """Check the sufficient conditions |Q|·|1 − L_i C_ii| < 1 per axis and
     σ̄(Q(I − C L)) < 1 at every frequency up to Nyquist, every trim, every candidate plant of
     :func:`uncertainty_set` (around the scenario's belief) and every base law.
@@ -765,16 +820,18 @@ def certify(scenario: Scenario | None = None, gains=None, cutoff_hz: float | Non
     ``data``: recorded learning trials (a :class:`auvctl.measured.Record`, or a
     :class:`auvctl.measured.ModelError` already measured): the measured model error is
     added to the bound of the recorded base law (:func:`certificate`); without it the
-    certificate says that the model error is not covered.
+    certificate says that the model error is not covered. ``workers``: processes for the
+    linearisations (:func:`responses`).
     """
     t0 = time.perf_counter()
     base = scenario or _default_scenario()
     gains, cutoff_hz, order = _design(gains, cutoff_hz, order)
-    resp = responses(base, controllers, trims, n_random, seed, omega, operating)
+    resp = responses(base, controllers, trims, n_random, seed, omega, operating, workers)
     if isinstance(data, measured.Record):
         data = measure(resp, data)
     return certificate(resp, gains, cutoff_hz, order, base, seconds=time.perf_counter() - t0,
-                       source=design_defaults()["source"], operating=operating, data=data)
+                       source=design_defaults()["source"], operating=operating, data=data,
+                       horizon=horizon)
 
 
 def measure(resp: dict, rec) -> measured.ModelError:
@@ -798,7 +855,7 @@ def measure(resp: dict, rec) -> measured.ModelError:
 
 def certificate(resp: dict, L, cutoff_hz: float, order: int, scenario: Scenario,
                 learning_filter: str = "", required: float = 1.0, data=None,
-                **kw) -> Certificate:
+                horizon: int = MONOTONE_TRIALS, **kw) -> Certificate:
     """The certificate of a learning filter ``L`` and Q (``cutoff_hz``, ``order``) over the
     responses ``resp`` of :func:`responses`: :func:`bounds` at every frequency, trim, belief
     and base law. ``L`` is the serial law's three gains or a dynamic L (nω, 3, 3) on the
@@ -811,7 +868,7 @@ def certificate(resp: dict, L, cutoff_hz: float, order: int, scenario: Scenario,
     and σ̄(Q(I − C L)) + |Q|·σ̄(L)·ρ_c·σ̄(C) coupled (:func:`data_bounds`)."""
     static = np.ndim(L) == 1
     gains = tuple(float(g) for g in L) if static else ()
-    entries, curves, lc = [], {}, {}
+    entries, curves, lc, maps = [], {}, {}, {}
     labels, om = None, None
     Q = q_system(cutoff_hz, order, scenario.dt)
     for (name, trim), r in resp.items():
@@ -819,22 +876,30 @@ def certificate(resp: dict, L, cutoff_hz: float, order: int, scenario: Scenario,
         b = bounds(r.get("frd", r["C"]), Q, L, om)        # (n_draw, nω, 4)
         i0 = int(np.argmin(np.abs(om - OMEGA_DIST)))
         curves[(name, trim)] = b.max(axis=0)
+        worst = int(np.argmax(b[:, :, 3].max(axis=1)))          # by the coupled bound
+        Cw = r["frd"][worst] if "frd" in r else control_frd(r["C"][worst], om)
+        maps[(name, trim)] = (labels[worst], loop_map(Cw, Q, l_system(L, om), om))
         # (C L)_ii, the per-axis loop the Nyquist figure draws (= L_i C_ii for a diagonal L)
         lc[(name, trim)] = (np.asarray(L) * np.diagonal(r["C"], axis1=-2, axis2=-1) if static
                             else np.diagonal(r["C"] @ L, axis1=-2, axis2=-1))
         for a, axis in enumerate((*AXES, "coupled")):
             d, k = np.unravel_index(int(np.argmax(b[:, :, a])), b.shape[:2])
             entries.append({"controller": name, "trim": trim, "axis": axis,
+                            "check": "contraction",
                             "sup": float(b[d, k, a]), "omega_peak": float(om[k]),
                             "draw": labels[d], "at_omega0": float(b[:, i0, a].max()),
                             "gain": gains[a] if static and a < 3 else None})
+        # the model rows are the belief-only certificate's, data or not (the data add rows)
+        entries += _monotone_entries(name, trim, om, Q, lc[(name, trim)], labels,
+                                     _trial0_weights(r, name), "belief model, trial 0",
+                                     None, horizon)
     if data is not None:
-        entries += _data_entries(resp, Q, L, data, curves)
+        entries += _data_entries(resp, Q, L, data, curves, horizon)
     return Certificate(gains=gains, cutoff_hz=cutoff_hz, order=order, dt=scenario.dt,
                        scenario=scenario.label, draws=list(labels or []), omega=om,
                        entries=entries, curves=curves, lc=lc, learning_filter=learning_filter,
                        required=required, data=data.to_dict() if data is not None else None,
-                       **kw)
+                       horizon=int(horizon), maps=maps, **kw)
 
 
 def data_bounds(C, Q, L, omega, rho, rho_coupled: float) -> np.ndarray:
@@ -856,8 +921,91 @@ def data_bounds(C, Q, L, omega, rho, rho_coupled: float) -> np.ndarray:
     return model + err
 
 
-def _data_entries(resp, Q, L, data, curves) -> list:
-    name = ctrl_mod.make(data.base or "diarc").name
+def trial_gains(q, lc, trials: int = MONOTONE_TRIALS) -> np.ndarray:
+    """g_j = e_j / e_0 of the per-axis trial recursion e_{j+1} = m·e_j + (1 − q)·e_0,
+    m = q·(1 − (C L)_ii), for j = 0..trials, started from e_0 = d (trial 0 has no shift):
+    g_j = a + m^j (1 − a), a = (1 − q)/(1 − m) the fixed point. ``q`` (..., nω) real, ``lc``
+    (..., nω, 3) → (trials + 1, ..., nω, 3)."""
+    q = np.asarray(q, dtype=float)[..., None]
+    m = q * (1.0 - np.asarray(lc))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        a = np.where(np.abs(1.0 - m) > 1e-12, (1.0 - q) / (1.0 - m), 0.0)
+    return np.array([a + m ** j * (1.0 - a) for j in range(trials + 1)])
+
+
+def monotone_ratio(q, lc, W, trials: int = MONOTONE_TRIALS,
+                   floor=MONOTONE_FLOOR) -> tuple:
+    """The largest predicted ratio ‖e_{j+1}‖ / ‖e_j‖ of successive trials per axis, with
+    ‖e_j‖² = Σ_ω |g_j(ω)|²·W(ω) (:func:`trial_gains`; Parseval) and W the power spectrum of
+    trial 0's error: below 1 for every j means each axis' error decreases from trial to
+    trial in the ℓ2 sense — not only its distance to the fixed point, which is what the
+    contraction bound alone promises. With Q < 1 where the error lives and an L that
+    overshoots (Re(C L) > 1) the error passes the fixed point and grows again. A ratio
+    counts while ‖e_j‖ ≥ ``floor``·‖e_0‖ (scalar or per axis): the check covers the error's
+    fall to that level. ``q`` (nk,), ``lc`` (n, nk, 3), ``W`` (nk, 3) → (ratio (n, 3),
+    trial j+1 where it peaks (n, 3))."""
+    g = trial_gains(q, lc, trials)                                  # (J+1, n, nk, 3)
+    norm = np.sqrt((np.abs(g) ** 2 * np.asarray(W)[None, None]).sum(axis=2))   # (J+1, n, 3)
+    above = norm[:-1] >= np.asarray(floor, dtype=float) * norm[:1]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        r = np.where(above & (norm[:-1] > 0), norm[1:] / norm[:-1], 0.0)   # (J, n, 3)
+    return r.max(axis=0), r.argmax(axis=0) + 1
+
+
+def _interp_lc(om, lc, omega) -> np.ndarray:
+    """(C L)_ii on ``om`` (..., nω, 3) at ``omega`` by interpolation in log ω (C is smooth
+    on the certificate's grid of 300 log-spaced points)."""
+    x, xi = np.log(om), np.log(np.clip(omega, om[0], om[-1]))
+    flat = lc.reshape(-1, lc.shape[-2], lc.shape[-1])
+    out = np.empty((flat.shape[0], xi.size, flat.shape[-1]), dtype=complex)
+    for i in range(flat.shape[0]):
+        for a in range(flat.shape[-1]):
+            out[i, :, a] = (np.interp(xi, x, flat[i, :, a].real)
+                            + 1j * np.interp(xi, x, flat[i, :, a].imag))
+    return out.reshape(*lc.shape[:-2], xi.size, lc.shape[-1])
+
+
+def _trial0_weights(r: dict, name: str) -> tuple:
+    """(ω, W): trial 0's error spectrum as the user can predict it — the base law on the
+    belief under the declared disturbance (:func:`model_scenario`, zero phases), simulated
+    once per response set and kept in it (a set without its model: unit weight at the
+    disturbance line ω0)."""
+    if "_base" not in r:        # a response set built by hand: the disturbance line alone
+        return np.array([OMEGA_DIST]), np.ones((1, 3))
+    model, law = r["_base"], ctrl_mod.make(name)
+    key = (*simulator.loop_key(model, law), repr(model.to_dict()), float(r["omega"][-1]))
+
+    def run():
+        res = simulator.simulate(model, law)
+        return measured.error_spectrum(res.t, res.errors, float(r["omega"][-1]))
+    return _TRIAL0.get(key, run)
+
+
+_TRIAL0 = Cache("trial0_spectra", 8)
+
+
+def _monotone_entries(name, trim, om, Q, lc, labels, weights, source, data=None,
+                      horizon: int = MONOTONE_TRIALS) -> list:
+    w, W = weights
+    q = _frd(Q, w).frdata[0, 0].real
+    floor = MONOTONE_FLOOR
+    if data is not None and data.info.get("floor"):
+        floor = np.maximum(floor, [data.info["floor"][a] for a in AXES])
+    r, j = monotone_ratio(q, _interp_lc(om, lc, w), W, horizon, floor)    # (n, 3)
+    out = []
+    for a, axis in enumerate(AXES):
+        d = int(np.argmax(r[:, a]))
+        out.append({"controller": name, "trim": trim, "axis": axis, "check": "monotone",
+                    "sup": float(r[d, a]), "omega_peak": float("nan"), "trial": int(j[d, a]),
+                    "draw": labels[d], "at_omega0": float("nan"), "gain": None,
+                    "weights": source})
+    return out
+
+
+
+
+def _data_entries(resp, Q, L, data, curves, horizon: int = MONOTONE_TRIALS) -> list:
+    name = _law(data)
     r = resp[(name, data.trim)]
     om = r["omega"]
     C = r["frd"][0] if "frd" in r else control_frd(r["C"][0], om)    # draw 0: the belief
@@ -869,12 +1017,29 @@ def _data_entries(resp, Q, L, data, curves) -> list:
     for a, axis in enumerate((*AXES, "coupled")):
         k = int(np.argmax(b[:, a]))
         out.append({"controller": name, "trim": "measured", "axis": axis,
+                    "check": "contraction",
                     "sup": float(b[k, a]), "omega_peak": float(om[k]),
                     "draw": f"belief at {data.trim} + measured error",
                     "at_omega0": float(b[i0, a]), "rho": float(rho[a]),
                     "model_trim": data.trim,
                     "gain": float(np.asarray(L)[a]) if np.ndim(L) == 1 and a < 3 else None})
-    return out
+    # the monotone check on the disc: (C L)_ii + ρ_i·|C_ii|·|L_ii|·e^{jθ}, θ sampled
+    lc0 = np.diagonal(r["C"][0] @ (np.diag(L)[None] if np.ndim(L) == 1 else np.asarray(L)),
+                      axis1=-2, axis2=-1)
+    c_ii = np.abs(np.diagonal(r["C"][0], axis1=-2, axis2=-1))
+    l_ii = np.abs(np.asarray(L)[None, :] if np.ndim(L) == 1 else
+                  np.diagonal(np.asarray(L), axis1=-2, axis2=-1))
+    theta = np.exp(2j * np.pi * np.arange(DISC_POINTS) / DISC_POINTS)
+    lc = np.concatenate([lc0[None], lc0[None] + theta[:, None, None] * (
+        np.asarray(data.rho) * c_ii * l_ii)[None]])
+    mono = _monotone_entries(name, "measured", om, Q, lc,
+                             [f"belief at {data.trim} + measured error"] * lc.shape[0],
+                             data.trial0, "measured trial 0", data, horizon)
+    return out + mono
+
+
+def _law(data) -> str:
+    return ctrl_mod.make(data.base or "diarc").name
 
 
 def control_frd(c: np.ndarray, omega):
@@ -1053,7 +1218,8 @@ def agreement(pred: float, meas: float, rel: float = 0.10, abs_small: float = 0.
 __all__ = ["OMEGA_DIST", "AXES", "TRIMS", "SHIFT_NAMES", "INPUT_NAMES", "OUTPUT_NAMES",
            "deviation_groups", "certificate", "design_defaults",
            "q_sos", "q_gain", "q_system", "q_frd", "l_system", "derivative_stack",
-           "bound_response", "model_scenario",
+           "bound_response", "loop_map", "data_bounds", "control_frd", "trial_gains",
+           "monotone_ratio", "measure", "model_scenario",
            "default_grid", "trim_trajectory", "trim_scenario", "Draw", "uncertainty_set",
            "Linearization", "linearize", "responses", "bounds", "Certificate", "certify",
            "sweep", "predicted_contraction", "shift_signal", "empirical_response", "phasor",

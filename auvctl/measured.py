@@ -48,7 +48,8 @@ from scipy import signal
 from .conventions import PATH_AXES as AXES
 from .errors import FieldError
 
-__all__ = ["Record", "ModelError", "record", "model_error", "describe", "POWER_MIN",
+__all__ = ["Record", "ModelError", "record", "model_error", "describe", "error_spectrum",
+           "POWER_MIN",
            "COHERENCE_MIN", "SEGMENT_S", "MIN_TRIALS"]
 
 POWER_MIN = 1e-3        # a bin counts as excited above this fraction of the first pair's
@@ -144,6 +145,10 @@ class ModelError:
     frequency; per pair ``rel`` (n_pairs, nω, 4) ρ_i and ρ_c (NaN where not excited),
     ``coherence`` (n_pairs, nω, 3), ``excited`` (n_pairs, nω, 3); ``C_data`` (n_pairs, nω,
     3) the measured diagonal C_ii + r_i/ΔU_i at the excited bins (NaN elsewhere);
+    ``trial0`` trial 0's error spectrum (:func:`error_spectrum`); ``info["floor"]`` per
+    axis the part of the error that does not repeat (Δe of the first pair at the bins the
+    shift did not excite, /√2), relative to trial 0's error — below it the trials cannot
+    tell a rise;
     ``contraction`` per pair and axis |ΔU_{j+1}|/|ΔU_j| at ΔU_j's strongest line (with the
     line's ω), None where the next shift is not recorded; ``drift`` the largest change of
     ρ_i between successive pairs at bins both excite (None with one pair); ``trim`` the
@@ -165,6 +170,7 @@ class ModelError:
     dt: float
     source: str = ""
     info: dict = field(default_factory=dict)
+    trial0: tuple = field(default=(), repr=False)     # error_spectrum of trial 0
 
     @property
     def n_excited(self) -> list:
@@ -215,6 +221,10 @@ def describe(d: dict) -> str:
                       for a, (lo, hi) in ((a, d["band_rad_s"][a]) for a in AXES))
     lines.append(f"  excited (ω rad/s): {bands}; coherence ≥ {d['coherence_min_excited']:.2f} "
                  "there; elsewhere the largest ρ is assumed")
+    if d.get("floor"):
+        lines.append("  what does not repeat between trials 0 and 1 (Δe where the shift did not "
+                     "change), relative to trial 0: " + ", ".join(
+                         f"{a} {d['floor'][a]:.3f}" for a in AXES))
     if d.get("drift") is None:
         lines.append("  one pair of trials: the change of the trial map between trials is not "
                      "measured (the certificate is for the loop as recorded; --data-trials 3 "
@@ -258,6 +268,7 @@ def model_error(rec: Record, C_model, trim: str = "", omega_max: float | None = 
     pairs = tuple((j, j + 1) for j in range(len(rec.errors) - 1))
     ref_peak = None
     rel, coh, exc, cdata = [], [], [], []
+    floor = None
     C_at = {}                                      # C at the bins any pair excites
     for j, _ in enumerate(pairs):
         du = dU[j]
@@ -291,6 +302,11 @@ def model_error(rec: Record, C_model, trim: str = "", omega_max: float | None = 
             if strong[k, 3]:                 # the coupled ratio where ‖ΔU‖ is strong
                 sv = np.linalg.svd(C, compute_uv=False)[0]
                 r_j[k, 3] = np.linalg.norm(r) / (np.linalg.norm(du[k]) * sv)
+        if floor is None:          # what does not repeat: Δe where ΔU is not excited
+            e0 = _spectra(rec.errors[0], w)[keep]
+            quiet = ~strong[:, :3]
+            floor = np.sqrt(0.5 * (np.abs(de) ** 2 * quiet).sum(axis=0)
+                            / np.maximum((np.abs(e0) ** 2).sum(axis=0), 1e-300))
         rel.append(r_j)
         coh.append(g)
         exc.append(ex)
@@ -313,7 +329,30 @@ def model_error(rec: Record, C_model, trim: str = "", omega_max: float | None = 
                       rho_coupled=float(np.nanmax(rel[..., 3])),
                       contraction=_contraction(dU, omega, len(pairs)), drift=drift,
                       trim=trim, base=rec.base, dt=dt, source=rec.source,
-                      info={"trials": list(rec.trials), "n_samples": n})
+                      info={"trials": list(rec.trials), "n_samples": n,
+                            "floor": dict(zip(AXES, map(float, floor), strict=True))},
+                      trial0=error_spectrum(rec.t, rec.errors[0]))
+
+
+SPECTRUM_MIN = 1e-4     # bins of the trial-0 error below this fraction of its peak power
+                        # are left out of the monotone check's weights (≤ 0.01 % of it)
+
+
+def error_spectrum(t, errors, omega_max: float | None = None) -> tuple:
+    """(ω (nk,), W (nk, 3)): the power |E(ω)|² per axis of an error record (Hann window,
+    mean removed) at the bins that carry at least :data:`SPECTRUM_MIN` of an axis' peak —
+    the weights with which the certificate's monotone check sums the predicted error of
+    each trial (Parseval)."""
+    t = np.asarray(t, dtype=float)
+    e = np.asarray(errors, dtype=float)[:, :3]
+    dt = float(np.median(np.diff(t)))
+    E = _spectra(e, np.hanning(len(t)))
+    omega = 2 * math.pi * np.fft.rfftfreq(len(t), dt)
+    W = np.abs(E) ** 2
+    keep = (omega > 0) & (W >= SPECTRUM_MIN * W.max(axis=0, keepdims=True)).any(axis=1)
+    if omega_max is not None:
+        keep &= omega <= omega_max
+    return omega[keep], W[keep]
 
 
 def _coherence(rec: Record, j: int, omega: np.ndarray, dt: float) -> np.ndarray:

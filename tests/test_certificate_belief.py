@@ -42,8 +42,11 @@ def worlds():
 def _same_certificate(a, b) -> None:
     assert a.draws == b.draws and np.array_equal(a.omega, b.omega)
     assert [e["draw"] for e in a.entries] == [e["draw"] for e in b.entries]
-    for key in ("sup", "omega_peak", "at_omega0"):
-        assert np.array_equal([e[key] for e in a.entries], [e[key] for e in b.entries]), key
+    for key in ("sup", "omega_peak", "at_omega0"):       # monotone rows: no ω (NaN)
+        assert np.array_equal([e[key] for e in a.entries], [e[key] for e in b.entries],
+                              equal_nan=True), key
+    assert [e.get("trial") for e in a.entries] == [e.get("trial") for e in b.entries]
+    assert {e.get("check") for e in a.entries} == {"contraction", "monotone"}
     assert a.curves.keys() == b.curves.keys()
     for k in a.curves:
         assert np.array_equal(a.curves[k], b.curves[k]) and np.array_equal(a.lc[k], b.lc[k])

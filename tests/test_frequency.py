@@ -71,7 +71,12 @@ def test_certificate_fields_and_order(small_cert):
     for key in ("gains", "cutoff_hz", "order", "holds", "sup", "margin", "entries", "draws"):
         assert key in d
     assert c.holds and c.margin == pytest.approx(1 - c.sup)
-    assert len(c.entries) == 2 * 4
+    # per trim: 4 contraction rows (3 axes + coupled) and 3 monotone rows (per axis)
+    assert len(c.entries) == 2 * (4 + 3)
+    for trim in ("straight", "helix"):
+        for a in fq.AXES:
+            m = c.entry("ismc", trim, a, "monotone")
+            assert 0 < m["sup"] < 1 and 1 <= m["trial"] <= c.horizon
     e = c.entry("ismc", "helix", "cross")
     assert 0 < e["sup"] < 1 and e["omega_peak"] > 0 and e["draw"] in c.draws
     # the coupled bound is never below the per-axis ones

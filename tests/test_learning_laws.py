@@ -150,12 +150,20 @@ def test_robust_does_no_harm_with_fresh_phases(sc):
 
 
 def test_design_holds_and_format(sc):
-    d = L.design(sc, base="ismc", gains=(1.0,), cutoffs_hz=(0.15,), n_random=0,
+    d = L.design(sc, base="ismc", gains=(0.5,), cutoffs_hz=(0.15,), n_random=0,
                  trims=("helix",))
     assert d.holds and d.sup < 0.9
-    assert max(d.predicted.values()) < 0.1
+    assert max(d.predicted.values()) < 0.6
     txt = d.format()
     assert "certificate HOLDS" in txt and "Ĉ(jω)⁻¹" in txt
+    # γ = 1 contracts faster but the error may settle back up to its fixed point (about 1 %
+    # of trial 0) in the candidate plants: the monotone rows refuse it, the contraction rows
+    # do not
+    fast = L.design(sc, base="ismc", gains=(1.0,), cutoffs_hz=(0.15,), n_random=0,
+                    trims=("helix",))
+    rows = fast.certificate.entries
+    assert max(e["sup"] for e in rows if e["check"] == "contraction") < 0.9
+    assert not fast.holds and max(e["sup"] for e in rows if e["check"] == "monotone") > 0.9
     # a too-wide Q is not certified
     wide = L.design(sc, base="ismc", gains=(1.0,), cutoffs_hz=(5.0,), n_random=0,
                     trims=("helix",))

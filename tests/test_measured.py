@@ -172,3 +172,28 @@ def test_design_with_data_prints_both_bounds(capsys, diarc_run):
     assert code == 0
     assert "bound without the model error" in out and "with the measured model error" in out
     assert "measured per-trial contraction" in out
+
+
+def test_monotone_ratio_matches_iterating_the_recursion():
+    rng = np.random.default_rng(7)
+    nk, n = 25, 4
+    q = rng.uniform(0, 1, nk)
+    lc = rng.normal(1, 0.4, (n, nk, 3)) + 1j * rng.normal(0, 0.4, (n, nk, 3))
+    W = rng.uniform(0, 1, (nk, 3))
+    got, at = fr.monotone_ratio(q, lc, W, trials=6, floor=0.0)
+    e0 = np.ones((n, nk, 3), dtype=complex)
+    e, norms = e0, [np.sqrt((np.abs(e0) ** 2 * W).sum(axis=1))]
+    for _ in range(6):               # e_{j+1} = Q(1 − LC) e_j + (1 − Q) e_0, iterated
+        e = q[None, :, None] * (1 - lc) * e + (1 - q)[None, :, None] * e0
+        norms.append(np.sqrt((np.abs(e) ** 2 * W).sum(axis=1)))
+    ratios = np.array(norms[1:]) / np.array(norms[:-1])
+    assert np.allclose(got, ratios.max(axis=0), rtol=1e-12)
+    assert np.array_equal(at, ratios.argmax(axis=0) + 1)
+
+
+def test_monotone_check_sees_the_overshoot_the_contraction_bound_misses():
+    """Q = 0.5 at the line, L·C = 1.9: |Q(1 − LC)| = 0.45 contracts, yet e_1 = 0.05 d and
+    e_2 = 0.4775 d — the error passes its fixed point and grows ×9.55."""
+    r, j = fr.monotone_ratio(np.array([0.5]), np.full((1, 1, 3), 1.9 + 0j),
+                             np.ones((1, 3)), trials=5, floor=0.0)
+    assert np.allclose(r, 0.4775 / 0.05) and np.all(j == 2)

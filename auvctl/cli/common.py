@@ -179,6 +179,37 @@ def spec_from_args(args: argparse.Namespace, base: RunSpec | None = None) -> Run
     return spec
 
 
+def int_field(name: str, text: str, minimum: int) -> int:
+    """A whole number ≥ ``minimum`` given as text, or a FieldError naming ``name``."""
+    try:
+        v = int(text, 10)
+    except (TypeError, ValueError):
+        raise FieldError(name, text, f"must be an integer >= {minimum}") from None
+    if v < minimum:
+        raise FieldError(name, text, f"must be an integer >= {minimum}")
+    return v
+
+
+def default_workers() -> int:
+    """The cores this process may run on."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:
+        return os.cpu_count() or 1
+
+
+def add_workers_argument(p: argparse.ArgumentParser, what: str) -> None:
+    p.add_argument("--workers", default=None, metavar="N",
+                   help=f"processes for {what} (default: the available cores, at most 2; "
+                        "the numbers do not depend on it)")
+
+
+def workers_from(args: argparse.Namespace, cap: int = 2) -> int:
+    if getattr(args, "workers", None) is None:
+        return max(1, min(cap, default_workers()))
+    return int_field("workers", args.workers, 1)
+
+
 def check_config_trust(command: str, field: str, path, trust: bool) -> None:
     """Refuse a saved config (``--config``, a study's ``--resume``) that names a Python file
     whose SHA-256 is not the recorded one (it would be executed), unless ``trust``

@@ -25,11 +25,13 @@ from ..spec import BASES, RunSpec
 from .common import (
     add_output_arguments,
     add_run_arguments,
+    add_workers_argument,
     check_out_dir,
     locks_out,
     print_warnings,
     spec_from_args,
     use_agg,
+    workers_from,
 )
 from .data import add_data_arguments, data_record, data_spec
 
@@ -45,6 +47,7 @@ def register(sub) -> None:
         "base": "certify the learning on this base dynamics law only: diarc (the paper's "
                 "LARC) or ismc (default: both, each in its own rows)"})
     add_data_arguments(p)
+    add_workers_argument(p, "the linearisations (one law and trim per process)")
     add_output_arguments(p, "write ilc_certificate_bound.png, ilc_certificate_nyquist.png, "
                             "certificate.txt and certificate.json here")
     p.set_defaults(func=run)
@@ -56,6 +59,7 @@ def run(args: argparse.Namespace) -> int:
     spec = spec_from_args(args, base)
     out_dir = check_out_dir(args.out) if args.out is not None else None
     data = data_record(args, folder, spec.base)
+    workers_from(args)                            # a bad --workers before any work
     built = spec.build()
     print_warnings(NAME, built)
     # the base laws with the spec's gains (--gains), as the learning runs use them; with
@@ -64,7 +68,7 @@ def run(args: argparse.Namespace) -> int:
     laws = tuple(spec.base_law(b) for b in ((spec.base,) if one else BASES))
     cfg = spec.learning_law()
     cert = certify(built.scenario, gains=cfg.gains, cutoff_hz=cfg.cutoff_hz, order=cfg.order,
-                   controllers=laws, data=data)
+                   controllers=laws, data=data, workers=workers_from(args))
     if out_dir is not None:
         use_agg()
         payloads = files.figure_payloads(files.certificate_figures(cert))

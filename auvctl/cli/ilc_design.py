@@ -27,10 +27,12 @@ from ..spec import RunSpec
 from .common import (
     add_output_arguments,
     add_run_arguments,
+    add_workers_argument,
     check_out_dir,
     locks_out,
     print_warnings,
     spec_from_args,
+    workers_from,
 )
 from .data import add_data_arguments, data_record, data_spec
 
@@ -46,6 +48,7 @@ def register(sub) -> None:
     p.add_argument("--margin", default="0.1",
                    help="certificate margin: every bound must be <= 1 - margin (default 0.1)")
     add_data_arguments(p)
+    add_workers_argument(p, "the linearisations (one trim per process)")
     add_output_arguments(p, "write design.txt and design.json here")
     p.set_defaults(func=run)
 
@@ -67,9 +70,11 @@ def run(args: argparse.Namespace) -> int:
     margin = _margin(args.margin)
     out_dir = check_out_dir(args.out) if args.out is not None else None
     data = data_record(args, folder, spec.base)
+    workers_from(args)                            # a bad --workers before any work
     built = spec.build()
     print_warnings(NAME, built)
-    d = design(built.scenario, base=spec.base_law(), margin=margin, data=data)
+    d = design(built.scenario, base=spec.base_law(), margin=margin, data=data,
+               workers=workers_from(args))
     if out_dir is not None:
         files.write_payloads(out_dir, [("design.txt", d.format() + "\n"),
                                        ("design.json", files.to_json(d.to_dict(), indent=1)

@@ -8,7 +8,6 @@ LARC-2: two learning trials on DIARC per sample), and the start-up blend on
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 from pathlib import Path
 
@@ -30,7 +29,9 @@ from .common import (
     add_run_arguments,
     check_config_trust,
     check_out_dir,
+    default_workers,
     given_fields,
+    int_field,
     locks_out,
     one_line,
     print_warnings,
@@ -114,23 +115,6 @@ def _show_study_defaults(p: argparse.ArgumentParser) -> None:
                 "%", "%%")
 
 
-def _int(name: str, text: str, minimum: int) -> int:
-    try:
-        v = int(text, 10)
-    except (TypeError, ValueError):
-        raise FieldError(name, text, f"must be an integer >= {minimum}") from None
-    if v < minimum:
-        raise FieldError(name, text, f"must be an integer >= {minimum}")
-    return v
-
-
-def _default_workers() -> int:
-    try:
-        return len(os.sched_getaffinity(0))
-    except AttributeError:
-        return os.cpu_count() or 1
-
-
 def _resumed(args: argparse.Namespace) -> tuple:
     """(spec, runs, seed, folder) of the study ``--resume DIR`` continues."""
     given = [FLAGS[f] for f in given_fields(args) if f in BASE_FIELDS] + [
@@ -151,7 +135,7 @@ def _resumed(args: argparse.Namespace) -> tuple:
         raise FieldError("resume", str(path), exc.why) from None
     study = cfg.get("montecarlo") or {}
     try:
-        runs = _int("runs", args.runs, 1) if args.runs is not None else int(study["runs"])
+        runs = int_field("runs", args.runs, 1) if args.runs is not None else int(study["runs"])
         seed = int(study["seed"])
     except (KeyError, TypeError, ValueError):
         raise FieldError("resume", str(path), "has no valid 'montecarlo' record (runs, "
@@ -197,10 +181,11 @@ def run(args: argparse.Namespace) -> int:
         spec, runs, seed, out_dir = _resumed(args)
     else:
         spec = spec_from_args(args, DEFAULTS)
-        runs = _int("runs", args.runs if args.runs is not None else DEFAULT_RUNS, 1)
-        seed = _int("seed", args.seed if args.seed is not None else DEFAULT_SEED, 0)
+        runs = int_field("runs", args.runs if args.runs is not None else DEFAULT_RUNS, 1)
+        seed = int_field("seed", args.seed if args.seed is not None else DEFAULT_SEED, 0)
         out_dir = check_out_dir(args.out) if args.out is not None else None
-    workers = _int("workers", args.workers, 1) if args.workers is not None else _default_workers()
+    workers = (int_field("workers", args.workers, 1) if args.workers is not None
+               else default_workers())
     if args.scheduler is not None and "://" not in args.scheduler:
         raise FieldError("scheduler", args.scheduler, "must look like tcp://HOST:PORT")
     built = spec.build()

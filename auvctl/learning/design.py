@@ -118,7 +118,7 @@ class Design:
 
 def design(scenario: Scenario | None = None, base: str = "diarc", margin: float = 0.1,
            gains=(0.5, 0.75, 1.0), cutoffs_hz=(0.1, 0.15), orders=(2,),
-           n_random: int = 3, trims=TRIMS, data=None) -> Design:
+           n_random: int = 3, trims=TRIMS, data=None, workers: int = 1) -> Design:
     """Choose L = γ·Ĉ⁻¹ and Q (cutoff, order) minimising the predicted contraction at ω0
     (the largest axis) subject to the certificate sup < 1 − ``margin`` over the uncertainty
     set around the belief (:func:`auvctl.frequency.responses`,
@@ -134,7 +134,8 @@ def design(scenario: Scenario | None = None, base: str = "diarc", margin: float 
     ``data``: recorded learning trials on ``base`` (:class:`auvctl.measured.Record` or
     a measured :class:`auvctl.measured.ModelError`): every candidate's certificate then
     carries the measured model error (:func:`auvctl.frequency.certificate`), and the design
-    records it with the measured per-trial contraction.
+    records it with the measured per-trial contraction. ``workers``: processes for the
+    linearisations (:func:`auvctl.frequency.responses`).
 
     Default: the paper's helical dive with Disturbance 1, base DIARC.
     """
@@ -142,7 +143,7 @@ def design(scenario: Scenario | None = None, base: str = "diarc", margin: float 
     t0 = time.perf_counter()
     sc = scenario or Scenario.paper("helical", disturbance=1)
     lins = belief_linearization(belief_scenario(sc), base)
-    resp = freq.responses(sc, (base,), trims, n_random)
+    resp = freq.responses(sc, (base,), trims, n_random, workers=workers)
     name = ctrl_mod.make(base).name
     if data is not None and not hasattr(data, "rho"):
         data = freq.measure(resp, data)

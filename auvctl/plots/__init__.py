@@ -35,9 +35,11 @@ from .certificate import (
     AXIS_STYLE,
     contraction,
     convergence_bound,
+    loop_nyquist,
     model_vs_data,
     nyquist_disc,
     q_weight,
+    singular_values,
     weighted_nyquist,
 )
 from .kinds import OLD_KINDS, PLOT_KINDS, TRIAL_KINDS, draw, figure_kind
@@ -85,7 +87,7 @@ __all__ = [
     "AXIS_LABELS", "SIGNAL_LABELS", "learning_curve", "learned_signals",
     # certificate
     "AXIS_STYLE", "convergence_bound", "nyquist_disc", "model_vs_data", "contraction",
-    "q_weight", "weighted_nyquist",
+    "q_weight", "weighted_nyquist", "singular_values", "loop_nyquist",
     # the results' .plot(kind)
     "PLOT_KINDS", "OLD_KINDS", "TRIAL_KINDS", "draw", "figure_kind",
     # Monte Carlo

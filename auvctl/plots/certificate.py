@@ -1,8 +1,17 @@
 """Figures of the serial ILC design and its convergence certificate (frequency domain): the
-bound per trim and base law, the Nyquist disc, model against data, measured against predicted
-contraction."""
+bound per trim and base law, the Nyquist disc, the worst candidate's trial map by
+python-control (``control.singular_values_plot``, ``control.nyquist_plot``), model against
+data, measured against predicted contraction.
+
+The envelope over the candidate plants (:func:`convergence_bound`, :func:`nyquist_disc`) is
+a maximum over arrays, which no python-control plot draws: those two are matplotlib over the
+certificate's arrays (which a certificate read back from a file also has). The worst
+candidate's map M = Q(I − C·L) is a ``control.FrequencyResponseData``, and python-control
+draws it (:func:`singular_values`, :func:`loop_nyquist`; a live certificate only)."""
 
 from __future__ import annotations
+
+import warnings
 
 import numpy as np
 
@@ -158,6 +167,97 @@ def nyquist_disc(cert, controller: str | None = None, trim: str = "helix", fig=N
                       fontsize=8)
         ax_.grid(True, alpha=0.3)
         ax_.legend(fontsize=6.5, loc="upper right")
+    fig.tight_layout()
+    return fig
+
+
+def _maps(cert, where: str) -> dict:
+    from ..errors import FieldError
+    maps = getattr(cert, "maps", None) or {}
+    if not maps:
+        raise FieldError("cert", "a certificate without loop maps", "was read back from a "
+                         "file (the maps are not saved): compute it (auvctl.frequency.certify "
+                         "or auvctl ilc-check) to draw this figure", where)
+    return maps
+
+
+def singular_values(cert, fig=None):
+    """σ of the worst candidate's trial map M = Q(I − C·L) per base law and trim, drawn by
+    ``control.singular_values_plot`` (which computes them from the FRD), against the bound
+    (red; 1, or 1 − a design's margin) with the coupled row's margin marked at its peak."""
+    import control
+    import matplotlib.pyplot as plt
+    maps = _maps(cert, "singular_values")
+    if fig is None:
+        fig = plt.figure(figsize=(8.4, 4.8))
+    ax = fig.axes[0] if fig.axes else fig.add_subplot(111)
+    req = _required(cert)
+    for k, ((law, trim), (label, M)) in enumerate(maps.items()):
+        with warnings.catch_warnings():      # σ as complex data with a zero imaginary part
+            warnings.filterwarnings("ignore", "data has non-zero imaginary", UserWarning)
+            control.singular_values_plot(M, ax=ax, dB=False, color=f"C{k}",
+                                         label=f"{law} · {trim} (worst plant: {label})",
+                                         title="")
+    ax.axhline(req, color="r", lw=1, label=f"bound {req:g} on σ̄")
+    coupled = [e for e in cert.entries if e["axis"] == "coupled"
+               and e.get("check", "contraction") == "contraction" and e["trim"] != "measured"]
+    if coupled:
+        e = max(coupled, key=lambda e: e["sup"])
+        ax.plot([e["omega_peak"]], [e["sup"]], "v", color="r" if e["sup"] >= req else "k")
+        ax.annotate(f"σ̄ sup {e['sup']:.3f} (margin {req - e['sup']:+.3f}), "
+                    f"{e['controller']} · {e['trim']}", (e["omega_peak"], e["sup"]),
+                    xytext=(6, 6), textcoords="offset points", fontsize=7)
+    ax.set_xlabel("ω [rad/s]")
+    ax.set_ylabel("σ(Q(I − C·L)) [-]")
+    top = max([req] + [float(np.max(np.abs(M.frdata))) for _, M in maps.values()])
+    ax.set_ylim(1e-4, 2.0 * top)             # Q's stop band falls to 1e-80: not of interest
+    ax.set_title("Singular values of the trial map Q(I − C·L), worst candidate plant per "
+                 "trim (python-control)\nthe coupled certificate holds where σ̄ < bound",
+                 fontsize=9)
+    handles, labels = ax.get_legend_handles_labels()
+    seen = dict(zip(labels, handles, strict=True))        # one entry per system
+    ax.legend(seen.values(), seen.keys(), fontsize=7, loc="lower left")
+    fig.tight_layout()
+    return fig
+
+
+def loop_nyquist(cert, controller: str | None = None, trim: str = "helix", fig=None):
+    """The worst candidate's per-axis trial map as G_i = M_ii − 1 (M = Q(I − C·L)), drawn by
+    ``control.nyquist_plot`` (positive frequencies): |G_i + 1| = |Q|·|1 − (C L)_ii|, so the
+    per-axis certificate holds where the curve stays inside the disc of radius bound around
+    the critical point −1 (drawn red)."""
+    import control
+    import matplotlib.pyplot as plt
+    maps = _maps(cert, "loop_nyquist")
+    laws = [controller] if controller else sorted({k[0] for k in maps})
+    if fig is None:
+        fig, axs = plt.subplots(1, len(laws), figsize=(5.2 * len(laws), 5.0), squeeze=False)
+        axs = axs[0]
+    else:
+        axs = fig.axes
+    req = _required(cert)
+    th = np.linspace(0, 2 * np.pi, 200)
+    for ax, law in zip(axs, laws, strict=False):
+        label, M = maps[(law, trim)]
+        systems = []
+        for a, name in enumerate(PATH_AXES):
+            G = M[a, a] - 1.0
+            G.name = name
+            systems.append(G)
+        control.nyquist_plot(systems, ax=ax, mirror_style=False, warn_encirclements=False,
+                             warn_nyquist=False, title="",
+                             color=[AXIS_STYLE[n] for n in PATH_AXES][0])
+        for line, name in zip([ln for ln in ax.get_lines() if ln.get_label() in PATH_AXES],
+                              PATH_AXES, strict=False):
+            line.set_color(AXIS_STYLE[name])
+        ax.fill(-1 + req * np.cos(th), req * np.sin(th), color="0.92", zorder=0)
+        ax.plot(-1 + req * np.cos(th), req * np.sin(th), color="r", lw=1,
+                label=f"|G + 1| = {req:g}: the bound")
+        ax.set_aspect("equal", adjustable="datalim")
+        ax.set_title(f"{law} · {trim}, worst plant {label}:\nG = Q(1 − L·C) − 1 "
+                     "(python-control nyquist_plot); inside the disc ⇔ bound holds",
+                     fontsize=8)
+        ax.legend(fontsize=7, loc="upper right")
     fig.tight_layout()
     return fig
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from .. import _deprecations
 from ..errors import FieldError
-from .certificate import convergence_bound, nyquist_disc
+from .certificate import convergence_bound, loop_nyquist, nyquist_disc, singular_values
 from .learning import learned_signals, learning_curve
 from .montecarlo import montecarlo_box
 from .tracking import RESULT_KINDS, plot_result
@@ -26,7 +26,8 @@ PLOT_KINDS: dict[str, tuple[str, ...]] = {
     "SimResult": RESULT_KINDS,
     "ILCResult": ("learning_curve", "learned_signals", *TRIAL_KINDS),
     "MonteCarloResult": ("montecarlo_box",),
-    "Certificate": ("ilc_certificate_bound", "ilc_certificate_nyquist"),
+    "Certificate": ("ilc_certificate_bound", "ilc_certificate_nyquist",
+                    "ilc_certificate_sigma", "ilc_certificate_loops"),
 }
 
 #: (result type, the kind of 0.3) → the kind named like the file (deprecated until 0.5.0).
@@ -73,6 +74,10 @@ def draw(owner: str, obj, kind, **kw):
         return montecarlo_box(obj, **kw)
     if kind == "ilc_certificate_bound":
         return convergence_bound(obj, **kw)
+    if kind == "ilc_certificate_sigma":
+        return singular_values(obj, **kw)
+    if kind == "ilc_certificate_loops":
+        return loop_nyquist(obj, **kw)
     return nyquist_disc(obj, **kw)
 
 
