@@ -756,10 +756,13 @@ class Certificate:
 
     def covers(self) -> str:
         """What the verdict is a sufficient condition for, in one sentence."""
-        what = (f"convergence of the trials (contraction rows) and a decrease of each axis' "
-                f"error over the first {self.horizon} trials down to "
-                f"{MONOTONE_FLOOR:.0%} of trial 0 (monotone rows), for the frozen linearised "
-                "trial map of each trim over the candidate plants around the belief")
+        mono = any(e.get("check") == "monotone" for e in self.entries)
+        what = ("convergence of the trials (contraction rows)" + (
+            f" and a decrease of each axis' error over the first {self.horizon} trials down "
+            f"to {MONOTONE_FLOOR:.0%} of trial 0 (monotone rows)" if mono else
+            " (no monotone rows: a certificate of auvctl 0.4.1 or earlier)")
+            + ", for the frozen linearised trial map of each trim over the candidate plants "
+            "around the belief")
         if self.data is None:
             return (what + "; the model error (what the linearisation misses: the real "
                     "plant, DIARC's adaptation between trials) is not covered — give --data")
