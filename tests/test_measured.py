@@ -197,3 +197,28 @@ def test_monotone_check_sees_the_overshoot_the_contraction_bound_misses():
     r, j = fr.monotone_ratio(np.array([0.5]), np.full((1, 1, 3), 1.9 + 0j),
                              np.ones((1, 3)), trials=5, floor=0.0)
     assert np.allclose(r, 0.4775 / 0.05) and np.all(j == 2)
+
+
+def test_grid_table_counts_verdicts_against_simulation(tmp_path):
+    """analysis/certificate_grid.py's table: acceptances, rises and refusals counted per
+    case and base from the rows (the simulations themselves are the script's job)."""
+    import importlib.util
+    from pathlib import Path
+    path = Path(__file__).parents[1] / "analysis" / "certificate_grid.py"
+    spec = importlib.util.spec_from_file_location("certificate_grid", path)
+    grid = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(grid)
+
+    def row(L, conv, belief, data):
+        return {"case": ["helical", "1"], "base": "diarc", "L": L, "cutoff_hz": 0.15,
+                "converges": conv, "holds_belief": belief, "holds_data": data,
+                "sup_belief": 0.9 if belief else 1.2, "sup_data": 0.9 if data else 1.3,
+                "max_ratio": 0.8 if conv else 1.2}
+    rows = [row("1", True, True, True), row("1.9", False, True, False),
+            row("3", False, False, False), row("1.5", True, True, False)]
+    line = grid.table(rows).splitlines()[2]
+    assert line == ("| helical-d1 | diarc | 4 | 2 | 3 (1 rising) | 1 | 0 | 1 of 2 |")
+    assert grid.detail(rows).count("\n") == 1 + len(rows)
+    grid.figure(rows, tmp_path / "grid.png")
+    assert (tmp_path / "grid.png").stat().st_size > 10_000
+    assert len(grid.tasks(quick=False)) == 120
