@@ -11,7 +11,9 @@ this order:
    (none for the disturbance-free case).
 
 The draws depend only on (S, i), so a study gives the same numbers on 1, 2 or 64 workers and
-on Dask. Every controller runs on the same sample.
+on Dask. Every controller runs on the same sample. ``vary`` chooses which of the three a
+sample applies (the others stay the base scenario's), so the spread can be traced to its
+source: sample i of ``vary=("beliefs",)`` has the same belief as sample i of the full study.
 
 Controllers: dynamics laws (``"ismc"``, ``"diarc"`` or configured laws) and the learning
 controller of the run specification (``"larc"``): a learning law (the paper's serial law by
@@ -79,7 +81,8 @@ from .simulator import CHUNK, PATHS, Loop, SimulationError, simulate
 from .spec import LEARNING, USER_MODULE_PREFIX
 from .startup import STARTUP_TIME, blend_info, blend_input
 
-__all__ = ["MonteCarloResult", "run_montecarlo", "sample_draws", "sample_scenario",
+__all__ = ["MonteCarloResult", "run_montecarlo", "sample_draws", "sample_scenario", "SOURCES",
+           "check_vary",
            "classify", "column_label", "column_run", "DIVERGED_M", "DIVERGED_AFTER",
            "ORDERING", "StudyStopped"]
 
@@ -122,14 +125,34 @@ class _Draws(Sequence):
         return sample_draws(self.seed, i, self.n_phase)
 
 
-def sample_scenario(base: Scenario, draws: dict) -> Scenario:
-    """``base`` with the sample's belief, initial offset and disturbance phases."""
-    belief = make_belief(base.true_params, "random", seed=draws["belief_seed"])
+SOURCES = ("beliefs", "offsets", "phases")     # what a sample may vary (--vary)
+
+
+def check_vary(vary) -> tuple:
+    """The sources of spread as a tuple in :data:`SOURCES` order (a comma-separated str or
+    a sequence); a FieldError names an unknown or an empty list."""
+    items = [v.strip().lower() for v in (vary.split(",") if isinstance(vary, str) else vary)]
+    items = [v for v in items if v]
+    bad = [v for v in items if v not in SOURCES]
+    if bad or not items:
+        raise FieldError("vary", ",".join(items) if isinstance(vary, str) or items else vary,
+                         f"must name one or more of {', '.join(SOURCES)} (comma-separated)")
+    return tuple(v for v in SOURCES if v in items)
+
+
+def sample_scenario(base: Scenario, draws: dict, vary=SOURCES) -> Scenario:
+    """``base`` with the sample's belief, initial offset and disturbance phases — those in
+    ``vary`` (:data:`SOURCES`); the others stay the base's (its belief, x0 and phases). The
+    draws are made whatever ``vary`` is, so sample i varies the same way in every study of
+    one seed."""
+    belief = (make_belief(base.true_params, "random", seed=draws["belief_seed"])
+              if "beliefs" in vary else base.belief)
     x0 = list(base.x0)
-    for k in range(3):
-        x0[k] += draws["offset"][k]
+    if "offsets" in vary:
+        for k in range(3):
+            x0[k] += draws["offset"][k]
     dist = base.disturbance
-    if len(dist.phase):
+    if len(dist.phase) and "phases" in vary:
         dist = dist.with_phase(draws["phase"])
     return base.replace(belief=belief, x0=tuple(x0), disturbance=dist,
                         name=f"{base.name}-mc{draws['sample']}")
@@ -188,7 +211,7 @@ def _short(exc: BaseException) -> str:
 def _run_sample(base: Scenario, draws: dict, plan: dict, path: str) -> dict:
     """Run every controller on one sample; small, picklable per-column records."""
     t_begin = time.time()
-    scn = sample_scenario(base, draws)
+    scn = sample_scenario(base, draws, plan.get("vary", SOURCES))
     T = plan["startup_time"]
     blend = blend_input(scn, T) if T is not None else None
     lrn = plan["learning"]
@@ -313,7 +336,8 @@ def _identity(base: Scenario, plan: dict, seed: int, path: str) -> dict:
                 "base": [type(lrn["base"]).__name__, lrn["base"].to_dict()],
                 "iterations": lrn["iterations"]},
             "startup_time": plan["startup_time"], "seed": seed, "path": path,
-            "auvctl": __version__}
+            "auvctl": __version__, **({} if plan["vary"] == SOURCES else
+                                      {"vary": list(plan["vary"])})}
 
 
 def _execute(base, plan, runs, seed, path, workers, client, records, book, done, progress,
@@ -335,7 +359,8 @@ def _execute(base, plan, runs, seed, path, workers, client, records, book, done,
             progress(done, runs)
 
     info: dict = {"seed_rule": "numpy.random.default_rng([seed, sample])", "path": path,
-                  "startup_blend": plan["startup_time"], "resumed": done}
+                  "startup_blend": plan["startup_time"], "resumed": done,
+                  "vary": list(plan["vary"])}
     todo = (draws[i] for i in range(runs) if records[i] is None)    # lazy, in sample order
     key = lambda d: d["sample"]  # noqa: E731
     try:
@@ -526,8 +551,15 @@ class MonteCarloResult:
             coords={"sample": samples, "column": cols, "axis": list(AXES),
                     "xyz": ["x", "y", "z"], "label": ("column", [c.label for c in self.columns])},
             attrs={"seed": self.seed, "runs": self.runs, "scenario": self.scenario.name,
-                   "seed_rule": "numpy.random.default_rng([seed, sample])"})
+                   "seed_rule": "numpy.random.default_rng([seed, sample])",
+                   "vary": ",".join(self.vary),
+                   "vary_note": "draws of a source not varied are recorded but not applied"})
         return ds
+
+    @property
+    def vary(self) -> tuple:
+        """The sources of spread the samples applied (:data:`SOURCES`; all in 0.4.1)."""
+        return tuple(self.info.get("vary") or SOURCES)
 
     def to_dict(self) -> dict:
         """The study's summary (no per-sample arrays); ``n_samples`` is the sample count."""
@@ -546,9 +578,13 @@ class MonteCarloResult:
         failed run, as ``<column>_bounds_violated``."""
         out = []
         for i, d in enumerate(self.draws):
-            row = {"sample": d["sample"], "belief_seed": d["belief_seed"],
-                   "dx": d["offset"][0], "dy": d["offset"][1], "dz": d["offset"][2]}
-            for k, p in enumerate(d["phase"]):
+            # what the sample applied: a source not varied is the base scenario's
+            off = d["offset"] if "offsets" in self.vary else (0.0, 0.0, 0.0)
+            row = {"sample": d["sample"],
+                   "belief_seed": d["belief_seed"] if "beliefs" in self.vary else None,
+                   "dx": off[0], "dy": off[1], "dz": off[2]}
+            phases = d["phase"] if "phases" in self.vary else self.scenario.disturbance.phase
+            for k, p in enumerate(phases):
                 row[f"phase{k}"] = p
             row["startup_blend"] = self.startup_blend[i] if self.startup_blend else None
             for c in self.controllers:
@@ -666,7 +702,7 @@ def run_montecarlo(base: Scenario, controllers=("ismc", "diarc", *LEARNING), run
                    startup_time: float = STARTUP_TIME, iterations: int = 2,
                    law: LearningLaw | str | None = None, larc_base="diarc",
                    ilc: LearningLaw | None = None, journal=None, resume: bool = False,
-                   log=None) -> MonteCarloResult:
+                   log=None, vary=SOURCES) -> MonteCarloResult:
     """Run ``controllers`` on ``runs`` random samples of ``base``.
 
     Parameters
@@ -708,6 +744,11 @@ def run_montecarlo(base: Scenario, controllers=("ismc", "diarc", *LEARNING), run
         also a column, that column's run is the learning's trial 0.
     ilc : LearningLaw, optional
         Deprecated spelling of ``law`` (0.2).
+    vary : str or sequence of str
+        The sources of spread a sample varies (:data:`SOURCES`, default all three):
+        ``"beliefs"`` (the controller's belief), ``"offsets"`` (the start), ``"phases"`` (the
+        disturbance phases). The others stay the base scenario's. Recorded in ``info["vary"]``
+        and in the study's identity.
     journal : str or Path, optional
         A study journal (:mod:`auvctl.journal`): each finished sample is appended to it, on
         disk before it counts as done, so a stopped study keeps its work.
@@ -784,7 +825,7 @@ def run_montecarlo(base: Scenario, controllers=("ismc", "diarc", *LEARNING), run
     if resume and journal is None:
         raise FieldError("resume", resume, "needs journal= (the file of the study to resume)")
 
-    plan = {"laws": laws, "learning": lrn, "startup_time": T}
+    plan = {"laws": laws, "learning": lrn, "startup_time": T, "vary": check_vary(vary)}
     columns = []
     for c in controllers:
         if c in learning:

@@ -14,6 +14,7 @@ from auvctl import files
 from auvctl import montecarlo as mc
 from auvctl.cli import main
 from auvctl.cli.montecarlo import format_table
+from auvctl.errors import FieldError
 from auvctl.learning import learn
 from auvctl.metrics import AXES
 from auvctl.scenarios import Scenario
@@ -172,7 +173,7 @@ def test_cli_user_trajectory_file_reaches_workers(tmp_path, capsys):
 @pytest.mark.parametrize("argv", [
     ["--runs", "many"], ["--runs", "0"], ["--trajectory", "spiral"], ["--disturbance", "3"],
     ["--controllers", "ismc,lqr"], ["--dt", "0.5"], ["--duration", "50"],
-    ["--scheduler", "nowhere"],
+    ["--scheduler", "nowhere"], ["--vary", "weather"], ["--vary", ","],
 ])
 def test_cli_bad_input(capsys, argv):
     assert _cli(["montecarlo", *argv]) == 2
@@ -362,3 +363,38 @@ def test_any_registered_law_runs_in_a_study(base):
     res = mc.run_montecarlo(base, ("diarc", "larc"), runs=2, law="model", iterations=1)
     assert res.info["learning"]["method"] == "model"
     assert np.all(res.total_mae["larc-1"] < res.total_mae["diarc"])
+
+
+def test_vary_applies_only_the_chosen_sources(base):
+    d = mc.sample_draws(7, 3, 2)
+    only_phases = mc.sample_scenario(base, d, ("phases",))
+    assert only_phases.belief == base.belief and only_phases.x0 == base.x0
+    assert only_phases.disturbance.phase == d["phase"]
+    only_beliefs = mc.sample_scenario(base, d, mc.check_vary("beliefs"))
+    assert only_beliefs.belief == mc.sample_scenario(base, d).belief != base.belief
+    assert only_beliefs.x0 == base.x0 and only_beliefs.disturbance.phase == base.disturbance.phase
+    assert mc.check_vary(" Phases ,beliefs") == ("beliefs", "phases")
+    with pytest.raises(FieldError, match="beliefs, offsets, phases"):
+        mc.check_vary("beliefs,weather")
+
+
+def test_vary_is_recorded_and_a_resume_keeps_it(tmp_path, capsys, base):
+    res = mc.run_montecarlo(base, ("ismc",), runs=2, seed=7, workers=1, vary="offsets")
+    assert res.vary == ("offsets",) and res.to_dict()["info"]["vary"] == ["offsets"]
+    rows = res.rows()
+    assert all(r["belief_seed"] is None for r in rows) and any(r["dx"] != 0 for r in rows)
+    assert res.to_xarray().attrs["vary"] == "offsets"
+    out = tmp_path / "study"
+    args = ["montecarlo", "--controller", "ismc", "--runs", "2", "--duration", "120",
+            "--dt", "0.02", "--vary", "beliefs", "--out", str(out), "--quiet", "--workers", "1"]
+    assert _cli(args) == 0
+    study = json.loads((out / "montecarlo_study.json").read_text())
+    assert study["montecarlo"]["vary"] == ["beliefs"]
+    saved = json.loads((out / "montecarlo.json").read_text())
+    assert saved["info"]["vary"] == ["beliefs"]
+    capsys.readouterr()
+    assert _cli(["montecarlo", "--resume", str(out), "--vary", "phases"]) == 2
+    assert "--vary" in capsys.readouterr().err
+    assert _cli(["montecarlo", "--resume", str(out), "--quiet", "--workers", "1"]) == 0
+    again = json.loads((out / "montecarlo.json").read_text())
+    assert again["info"]["vary"] == ["beliefs"] and again["summary"] == saved["summary"]

@@ -16,7 +16,9 @@ from ..errors import FieldError
 from ..montecarlo import (
     DIVERGED_AFTER,
     DIVERGED_M,
+    SOURCES,
     StudyStopped,
+    check_vary,
     run_montecarlo,
 )
 from ..report import montecarlo_lines, table
@@ -60,7 +62,8 @@ def register(sub) -> None:
         NAME, help="compare controllers over random beliefs, phases and starts",
         description="Monte Carlo study on a paper case or your own trajectory/disturbance: "
                     "each sample draws a random belief (±10 % inertia, ±30 % other), random "
-                    "disturbance phases and a ±1 m initial offset; every controller runs on "
+                    "disturbance phases and a ±1 m initial offset (--vary picks which); "
+                    "every controller runs on "
                     "the same samples (LARC learns over trials of the same sample). Runs "
                     "with |eta_1e| > 5 m after 100 s are counted as diverged, apart from "
                     "errors. Exit 0 ok; 1 an output could not be written, or with --strict a "
@@ -76,6 +79,12 @@ def register(sub) -> None:
                         "the study's own unless given: sample i is the same in a study of "
                         "any size)")
     p.add_argument("--seed", default=None, help="study seed (default 0)")
+    p.add_argument("--vary", default=None, metavar="SOURCES",
+                   help="the sources of spread each sample draws: any of beliefs, offsets, "
+                        "phases, comma-separated (default all three); the others stay the "
+                        "case's own (the paper's belief, start and zero phases). Sample i "
+                        "draws the same values whatever is varied, so studies of one seed "
+                        "trace the spread to its source")
     p.add_argument("--resume", default=None, metavar="DIR",
                    help=f"continue the study a montecarlo --out DIR started (it keeps every "
                         f"finished sample in DIR/{JOURNAL_FILE} as it goes): runs only the "
@@ -137,10 +146,11 @@ def _resumed(args: argparse.Namespace) -> tuple:
     try:
         runs = int_field("runs", args.runs, 1) if args.runs is not None else int(study["runs"])
         seed = int(study["seed"])
+        vary = check_vary(study.get("vary", SOURCES))     # 0.4.1 studies varied all three
     except (KeyError, TypeError, ValueError):
         raise FieldError("resume", str(path), "has no valid 'montecarlo' record (runs, "
-                         "seed)") from None
-    return cfg["spec"], runs, seed, folder
+                         "seed, vary)") from None
+    return cfg["spec"], runs, seed, vary, folder
 
 
 def _connect(address: str):
@@ -154,14 +164,16 @@ def _connect(address: str):
         raise FieldError("scheduler", address, str(exc).splitlines()[0]) from None
 
 
-def _start_study(out_dir: Path, spec: RunSpec, built, runs: int, seed: int) -> None:
+def _start_study(out_dir: Path, spec: RunSpec, built, runs: int, seed: int,
+                 vary: tuple) -> None:
     """The study file, written before the first sample (``--resume`` reads it)."""
     journal = out_dir / JOURNAL_FILE
     if journal.exists():
         print(f"auvctl {NAME}: note: {journal}: replacing the journal of an earlier study "
               "(--resume DIR continues a study instead)", file=sys.stderr)
     cfg = files.make_config(spec, files=built.files, command=NAME,
-                            extra={"montecarlo": {"runs": runs, "seed": seed}})
+                            extra={"montecarlo": {"runs": runs, "seed": seed,
+                                                  "vary": list(vary)}})
     out_dir.mkdir(parents=True, exist_ok=True)
     # an earlier study's outputs go first (its manifest first): the folder reads as
     # incomplete until this study's montecarlo.json is written last
@@ -178,8 +190,12 @@ def run(args: argparse.Namespace) -> int:
     if args.trust_config and args.resume is None:
         raise FieldError("trust_config", True, "only applies with --resume DIR")
     if args.resume is not None:
-        spec, runs, seed, out_dir = _resumed(args)
+        if args.vary is not None:
+            raise FieldError("vary", args.vary, "cannot be combined with --resume (the study "
+                             "fixes its sources of spread)")
+        spec, runs, seed, vary, out_dir = _resumed(args)
     else:
+        vary = check_vary(args.vary if args.vary is not None else SOURCES)
         spec = spec_from_args(args, DEFAULTS)
         runs = int_field("runs", args.runs if args.runs is not None else DEFAULT_RUNS, 1)
         seed = int_field("seed", args.seed if args.seed is not None else DEFAULT_SEED, 0)
@@ -205,7 +221,7 @@ def run(args: argparse.Namespace) -> int:
     # a scheduler is reached before any file is written (a bad address is bad input)
     client = None if args.scheduler is None else _connect(args.scheduler)
     if out_dir is not None and args.resume is None:
-        _start_study(out_dir, spec, built, runs, seed)
+        _start_study(out_dir, spec, built, runs, seed, vary)
     bar = Progress(NAME, runs, unit="sample", quiet=args.quiet)
     try:
         res = run_montecarlo(built.scenario, controllers, runs=runs, seed=seed, workers=workers,
@@ -214,7 +230,7 @@ def run(args: argparse.Namespace) -> int:
                              iterations=spec.iterations, law=spec.learning_law(),
                              larc_base=larc_base,
                              journal=None if out_dir is None else out_dir / JOURNAL_FILE,
-                             resume=args.resume is not None,
+                             resume=args.resume is not None, vary=vary,
                              log=lambda text: print(f"auvctl {NAME}: note: {text}",
                                                     file=sys.stderr))
     except KeyboardInterrupt:
@@ -236,7 +252,8 @@ def run(args: argparse.Namespace) -> int:
         print(f"auvctl {NAME}: resumed: {res.info['resumed']} of {runs} samples from "
               f"{out_dir / JOURNAL_FILE}", file=sys.stderr)
     if not args.quiet:
-        print(f"auvctl {NAME}: {runs} samples in {wall:.1f} s", file=sys.stderr)
+        varied = "" if vary == SOURCES else f" (varying {', '.join(vary)} only)"
+        print(f"auvctl {NAME}: {runs} samples in {wall:.1f} s{varied}", file=sys.stderr)
     # the spec as resolved: the gains, disturbance and model file the study used
     extra = {"spec": built.spec.to_dict(), "files": built.files}
     written = None
