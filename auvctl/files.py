@@ -1880,10 +1880,12 @@ def cached_certificate(use_cache: bool = True, **kw):
 def certificate_figures(cert) -> dict:
     """{stem: Figure}: ``ilc_certificate_bound`` and ``ilc_certificate_nyquist``, and for a
     computed certificate (one with its loop maps) ``ilc_certificate_sigma`` and
-    ``ilc_certificate_loops`` (python-control's singular-value and Nyquist plots)."""
+    ``ilc_certificate_loops`` and ``ilc_certificate_bode`` (python-control's singular-value,
+    Nyquist and Bode plots)."""
     figs = {"ilc_certificate_bound": plots.convergence_bound(cert),
             "ilc_certificate_nyquist": plots.nyquist_disc(cert)}
     if getattr(cert, "maps", None):
         figs["ilc_certificate_sigma"] = plots.singular_values(cert)
         figs["ilc_certificate_loops"] = plots.loop_nyquist(cert)
+        figs["ilc_certificate_bode"] = plots.loop_bode(cert)
     return figs

@@ -156,6 +156,8 @@ def test_done_when_counter_example(capsys, diarc_run, tmp_path):
     code, out, _ = _cli(capsys, "ilc-check", "--ilc-gains", "1.9,1.9,1.9", "--data", diarc_run,
                         "--out", tmp_path / "c19")
     assert code == 1 and "measured" in out and "FAILS" in out
+    for stem in ("bound", "nyquist", "sigma", "loops", "bode"):
+        assert (tmp_path / "c19" / f"ilc_certificate_{stem}.png").stat().st_size > 10_000
     saved = json.loads((tmp_path / "c19" / "certificate.json").read_text())
     assert saved["model_error"]["base"] == "diarc" and saved["sup_data"] > 1 > saved[
         "sup_model"]
@@ -222,3 +224,26 @@ def test_grid_table_counts_verdicts_against_simulation(tmp_path):
     grid.figure(rows, tmp_path / "grid.png")
     assert (tmp_path / "grid.png").stat().st_size > 10_000
     assert len(grid.tasks(quick=False)) == 120
+
+
+def test_python_control_figures_draw_the_certified_map():
+    """The σ plot (control.singular_values_plot) peaks at the coupled row's sup, the Bode
+    plot (control.bode_plot) at the per-axis rows' sup, for the worst candidate's map."""
+    import matplotlib
+    matplotlib.use("Agg")
+    from auvctl import plots
+    c = fr.certify(controllers=("ismc",), trims=("helix",), n_random=0)
+    fig = plots.singular_values(c)
+    top = max(float(np.max(ln.get_ydata())) for ln in fig.axes[0].get_lines()
+              if ln.get_label().startswith("ismc"))
+    coupled = c.entry("ismc", "helix", "coupled")["sup"]
+    assert top == pytest.approx(coupled, rel=1e-9)
+    fig = plots.loop_bode(c)
+    mag = max(float(np.max(ln.get_ydata())) for ln in fig.axes[0].get_lines()
+              if ln.get_label() in fr.AXES)
+    worst_label = c.maps[("ismc", "helix")][0]
+    per_axis = max(e["sup"] for e in c.entries if e["check"] == "contraction"
+                   and e["axis"] != "coupled" and e["draw"] == worst_label)
+    assert mag == pytest.approx(per_axis, rel=1e-9)
+    fig = plots.loop_nyquist(c)
+    assert len([ln for ln in fig.axes[0].get_lines() if ln.get_label() in fr.AXES]) == 3

@@ -35,6 +35,7 @@ from .certificate import (
     AXIS_STYLE,
     contraction,
     convergence_bound,
+    loop_bode,
     loop_nyquist,
     model_vs_data,
     nyquist_disc,
@@ -88,6 +89,7 @@ __all__ = [
     # certificate
     "AXIS_STYLE", "convergence_bound", "nyquist_disc", "model_vs_data", "contraction",
     "q_weight", "weighted_nyquist", "singular_values", "loop_nyquist",
+    "loop_bode",
     # the results' .plot(kind)
     "PLOT_KINDS", "OLD_KINDS", "TRIAL_KINDS", "draw", "figure_kind",
     # Monte Carlo

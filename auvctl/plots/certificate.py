@@ -193,9 +193,12 @@ def singular_values(cert, fig=None):
     ax = fig.axes[0] if fig.axes else fig.add_subplot(111)
     req = _required(cert)
     for k, ((law, trim), (label, M)) in enumerate(maps.items()):
+        # the singular values first: python-control 0.10 takes an FRD given to
+        # singular_values_plot for singular-value data already (it would draw |M[:, 0]|)
+        sv = control.singular_values_response(M, M.omega)
         with warnings.catch_warnings():      # σ as complex data with a zero imaginary part
             warnings.filterwarnings("ignore", "data has non-zero imaginary", UserWarning)
-            control.singular_values_plot(M, ax=ax, dB=False, color=f"C{k}",
+            control.singular_values_plot(sv, ax=ax, dB=False, color=f"C{k}",
                                          label=f"{law} · {trim} (worst plant: {label})",
                                          title="")
     ax.axhline(req, color="r", lw=1, label=f"bound {req:g} on σ̄")
@@ -260,6 +263,45 @@ def loop_nyquist(cert, controller: str | None = None, trim: str = "helix", fig=N
         ax.legend(fontsize=7, loc="upper right")
     fig.tight_layout()
     return fig
+
+
+def loop_bode(cert, controller: str | None = None, trim: str = "helix", fig=None):
+    """Bode plot, by ``control.bode_plot``, of the worst candidate's per-axis trial map
+    M_ii = Q(1 − (C L)_ii) (M = Q(I − C·L)): the magnitude is the per-axis bound, drawn
+    against the bound (red) with its margin at the peak; the phase says where the learned
+    correction turns against the error."""
+    import control
+    import matplotlib.pyplot as plt
+    maps = _maps(cert, "loop_bode")
+    law = controller or sorted({k[0] for k in maps})[0]
+    label, M = maps[(law, trim)]
+    if fig is None:
+        fig = plt.figure(figsize=(7.6, 5.6))
+    systems = []
+    for a, name in enumerate(PATH_AXES):
+        G = M[a, a]
+        G.name = name
+        systems.append(G)
+    cp = control.bode_plot(systems, dB=False, deg=True, title="", label=list(PATH_AXES),
+                           color=None)
+    ax_m, ax_p = cp.axes[0, 0], cp.axes[1, 0]
+    for line, name in zip(ax_m.get_lines(), PATH_AXES, strict=False):
+        line.set_color(AXIS_STYLE[name])
+    for line, name in zip(ax_p.get_lines(), PATH_AXES, strict=False):
+        line.set_color(AXIS_STYLE[name])
+    req = _required(cert)
+    ax_m.axhline(req, color="r", lw=1, label=f"bound {req:g}")
+    mags = np.array([np.abs(M.frdata[a, a]) for a in range(3)])
+    a, k = np.unravel_index(int(np.argmax(mags)), mags.shape)
+    ax_m.plot([M.omega[k]], [mags[a, k]], "v", color="r" if mags[a, k] >= req else "k")
+    ax_m.annotate(f"sup {mags[a, k]:.3f} ({PATH_AXES[a]}), margin {req - mags[a, k]:+.3f}",
+                  (M.omega[k], mags[a, k]), xytext=(6, 6), textcoords="offset points",
+                  fontsize=7)
+    ax_m.set_ylim(1e-4, 2.0 * max(req, float(mags.max())))
+    ax_m.legend(fontsize=7, loc="lower left")
+    ax_m.set_title(f"{law} · {trim}, worst plant {label}: M_ii = Q(1 − L·C)_ii "
+                   "(python-control bode_plot)", fontsize=9)
+    return cp.figure
 
 
 def model_vs_data(lin, frd, fig=None):

@@ -11,7 +11,13 @@ from __future__ import annotations
 
 from .. import _deprecations
 from ..errors import FieldError
-from .certificate import convergence_bound, loop_nyquist, nyquist_disc, singular_values
+from .certificate import (
+    convergence_bound,
+    loop_bode,
+    loop_nyquist,
+    nyquist_disc,
+    singular_values,
+)
 from .learning import learned_signals, learning_curve
 from .montecarlo import montecarlo_box
 from .tracking import RESULT_KINDS, plot_result
@@ -27,7 +33,7 @@ PLOT_KINDS: dict[str, tuple[str, ...]] = {
     "ILCResult": ("learning_curve", "learned_signals", *TRIAL_KINDS),
     "MonteCarloResult": ("montecarlo_box",),
     "Certificate": ("ilc_certificate_bound", "ilc_certificate_nyquist",
-                    "ilc_certificate_sigma", "ilc_certificate_loops"),
+                    "ilc_certificate_sigma", "ilc_certificate_loops", "ilc_certificate_bode"),
 }
 
 #: (result type, the kind of 0.3) → the kind named like the file (deprecated until 0.5.0).
@@ -78,6 +84,8 @@ def draw(owner: str, obj, kind, **kw):
         return singular_values(obj, **kw)
     if kind == "ilc_certificate_loops":
         return loop_nyquist(obj, **kw)
+    if kind == "ilc_certificate_bode":
+        return loop_bode(obj, **kw)
     return nyquist_disc(obj, **kw)
 
 
