@@ -14,6 +14,7 @@ Usage: ``python analysis/ilc_convergence.py [--out DIR] [--quick]``.
 from __future__ import annotations
 
 import argparse
+import os
 import time
 import warnings
 from pathlib import Path
@@ -38,7 +39,8 @@ def main(argv=None) -> int:
     warnings.simplefilter("ignore", FutureWarning)
     n_random = 0 if args.quick else 3
     t0 = time.perf_counter()
-    cert = fq.certify(n_random=n_random)
+    workers = min(2, os.cpu_count() or 1)          # the linearisations in processes
+    cert = fq.certify(n_random=n_random, workers=workers)
     text = [cert.format(), ""]
     rows = fq.sweep(cutoffs_hz=(0.1, 0.25, 1.0, 2.0) if args.quick else
                     (0.05, 0.1, 0.15, 0.25, 0.5, 1.0, 2.0),

@@ -1857,6 +1857,7 @@ def cached_certificate(use_cache: bool = True, **kw):
     """
     from .frequency import certify
 
+    workers = kw.pop("workers", 1)          # how it is computed, not what: not in the key
     key = hashlib.sha256((to_json(kw, sort_keys=True) + _source_hash()).encode()).hexdigest()
     if use_cache:
         check_cache_folder(cache_dir())      # a shared folder is refused, as for libraries
@@ -1866,7 +1867,7 @@ def cached_certificate(use_cache: bool = True, **kw):
             return read_certificate(path), "cache"
         except (OSError, ValueError, KeyError, RuntimeError):
             pass                                  # unreadable: recompute and overwrite
-    cert = certify(**kw)
+    cert = certify(**kw, workers=workers)
     if use_cache:
         with contextlib.suppress(OSError):
             write_netcdf(path, certificate_layout(cert))
@@ -1877,14 +1878,15 @@ def cached_certificate(use_cache: bool = True, **kw):
     return cert, "computed"
 
 
-def certificate_figures(cert) -> dict:
+def certificate_figures(cert, worst_case: bool = True) -> dict:
     """{stem: Figure}: ``ilc_certificate_bound`` and ``ilc_certificate_nyquist``, and for a
     computed certificate (one with its loop maps) ``ilc_certificate_sigma`` and
     ``ilc_certificate_loops`` and ``ilc_certificate_bode`` (python-control's singular-value,
-    Nyquist and Bode plots)."""
+    Nyquist and Bode plots of the worst candidate; ``worst_case=False`` leaves them out, so
+    that a folder gets the same files whether its certificate was computed or read back)."""
     figs = {"ilc_certificate_bound": plots.convergence_bound(cert),
             "ilc_certificate_nyquist": plots.nyquist_disc(cert)}
-    if getattr(cert, "maps", None):
+    if worst_case and getattr(cert, "maps", None):
         figs["ilc_certificate_sigma"] = plots.singular_values(cert)
         figs["ilc_certificate_loops"] = plots.loop_nyquist(cert)
         figs["ilc_certificate_bode"] = plots.loop_bode(cert)

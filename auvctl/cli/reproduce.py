@@ -36,6 +36,7 @@ from .common import (
     Progress,
     add_output_arguments,
     check_out_dir,
+    default_workers,
     locks_out,
     print_warnings,
     report_verdicts,
@@ -154,12 +155,13 @@ def run(args: argparse.Namespace) -> int:
         if out_dir is not None and args.certificate and LEARNING in laws:
             bar.set_label("ILC certificate")
             bar.bar.refresh()
-            cert, source = files.cached_certificate()
+            cert, source = files.cached_certificate(workers=min(2, default_workers()))
             root.append(files.write_netcdf(Path(out_dir) / files.CERTIFICATE_FILE,
                                            files.certificate_layout(cert)))
             root += files.write_payloads(out_dir, [
                 ("ilc_certificate.json", files.to_json(cert.to_dict(), indent=1) + "\n")]
-                + files.figure_payloads(files.certificate_figures(cert), dpi=110))
+                + files.figure_payloads(files.certificate_figures(cert, worst_case=False),
+                                        dpi=110))
             how = "read from the cache" if source == "cache" else "computed"
             verdict = "holds" if cert.holds else "DOES NOT HOLD"
             cert_note = f"ILC certificate ({how}): sup = {cert.sup:.4f}, {verdict}"
