@@ -602,16 +602,31 @@ def responses(scenario: Scenario | None = None, controllers=("diarc", "ismc"), t
         for nt, (c, key) in keys.items()}
 
 
+_JOBS: list = []        # the jobs of _in_processes, inherited by the forked children
+
+
 def _in_processes(jobs: list, workers: int) -> list:
+    """The response sets of ``jobs`` in forked processes. The jobs are not pickled (a
+    scenario may hold a user's model or trajectory functions, which pickle cannot carry):
+    the children inherit them, with the loaded loops, and get only an index. Where fork is
+    not available they run here, one after another."""
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
-    ctx = multiprocessing.get_context("fork")      # the children inherit the loaded loops
-    with ProcessPoolExecutor(min(workers, len(jobs)), mp_context=ctx) as pool:
-        return list(pool.map(_response_job, jobs))
+    global _JOBS
+    try:
+        ctx = multiprocessing.get_context("fork")
+    except ValueError:
+        return [_response_set(*job) for job in jobs]
+    _JOBS = list(jobs)
+    try:
+        with ProcessPoolExecutor(min(workers, len(jobs)), mp_context=ctx) as pool:
+            return list(pool.map(_response_job, range(len(jobs))))
+    finally:
+        _JOBS = []
 
 
-def _response_job(job) -> dict:
-    return _response_set(*job)
+def _response_job(i: int) -> dict:
+    return _response_set(*_JOBS[i])
 
 
 def _with_frds(r: dict, model) -> dict:

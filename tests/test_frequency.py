@@ -271,3 +271,20 @@ def test_certificate_is_computed_on_python_control_objects(small_cert):
     e = small_cert.entry("ismc", "straight", "coupled")
     assert e["sup"] >= b[:, 3].max() - 1e-15
     assert isinstance(fq.l_system((0.4, 0.4, 0.3)), control.StateSpace)
+
+
+def test_workers_give_the_same_certificate_for_a_model_file():
+    """Linearisations in forked processes: the same numbers as in this one, also for a
+    vehicle from a model file (whose functions pickle cannot carry to a worker)."""
+    from pathlib import Path
+
+    from auvctl.spec import RunSpec
+    model = Path(__file__).resolve().parents[1] / "examples" / "models" / "remus100.py"
+    sc = RunSpec(model=str(model)).build().scenario
+    kw = dict(controllers=("ismc",), trims=("straight", "helix"), n_random=0)
+    fq._RESP_CACHE.clear()
+    two = fq.certify(sc, workers=2, **kw)
+    fq._RESP_CACHE.clear()
+    one = fq.certify(sc, workers=1, **kw)
+    assert [e["sup"] for e in two.entries] == [e["sup"] for e in one.entries]
+    assert all(np.array_equal(two.curves[k], one.curves[k]) for k in one.curves)

@@ -1,17 +1,22 @@
 """auvctl ilc-check: the frequency-domain convergence certificate of the serial ILC.
 
-Prints, per base law, trim and path-frame axis, the supremum over frequency and over the
-parameter-uncertainty set of |Q(jω)|·|1 − L·C(jω)| (and σ̄ of the coupled 3×3 map
-Q(I − C·L)), where it peaks and the worst candidate plant (auvctl.frequency.certify). A
-bound below 1 is sufficient for monotone convergence of the trials, not necessary: a design
-that fails it may still converge. Only what a user has is used: the candidate plants are
-drawn around the belief over its declared bounds, and the disturbance is the --disturbance
-model at zero phases; the true plant and the drawn phases of the scenario are never read.
-Exit 0 when the certificate holds (every bound < 1), 1 when it does not, 2 on bad input or,
-with --strict, on a pre-run warning (gains or disturbance that do not fit the vehicle;
-nothing is computed). With no options: the paper's helical dive with Disturbance 1, the
-serial law's default gains and cut-off, both base laws (DIARC, the paper's LARC, and ISMC);
---base certifies one.
+Prints, per base law, trim and path-frame axis, two sufficient conditions over the candidate
+plants around the belief and over frequency (auvctl.frequency.certify): contraction rows,
+the supremum of |Q(jω)|·|1 − L·C(jω)| (and σ̄ of the coupled map Q(I − C·L)): the trials
+converge; and monotone rows, the largest predicted ratio of one trial's error norm to the
+previous one's over the first 5 trials: the error also falls from trial to trial. Both are
+sufficient, not necessary: a design that fails them may still converge. Only what a user has
+is used: the belief, its declared bounds and the --disturbance model at zero phases; the true
+plant and the drawn phases are never read. Without --data the certificate is for the frozen
+linearised trial map: the model error is not covered, and L = 1.9 on DIARC passes it while
+its simulated trials grow (0.921, 1.092, 1.216, 1.166). --data DIR (recorded learning
+trials: simulate --controller larc --out DIR) measures the model error on them and adds it
+(rows "measured"); the law, vehicle, trajectory and belief are then the recorded ones. Exit 0
+when the certificate holds (every row < 1), 1 when it does not, 2 on bad input or, with
+--strict, on a pre-run warning (gains or disturbance that do not fit the vehicle; nothing is
+computed). With no options: the paper's helical dive with Disturbance 1, the serial law's
+default gains and cut-off, both base laws (DIARC, the paper's LARC, and ISMC); --base
+certifies one.
 """
 
 from __future__ import annotations

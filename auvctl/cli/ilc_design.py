@@ -5,8 +5,9 @@ learning bandwidth, per path-frame axis and coupled) and Q (cutoff, order) that 
 predicted per-trial contraction at the disturbance line as small as possible, subject to the
 frequency-domain certificate (sup of |Q|·|1 − L·C| and σ̄ of the coupled map Q(I − C·L)
 ≤ 1 − margin, a sufficient condition) over candidate plants around the belief
-(auvctl.learning.design). Prints the design, its
-certificate and the predicted contraction; exit 0 when a certified design exists, 1 when not,
+(auvctl.learning.design; the same contraction and monotone rows as ilc-check). Prints the
+design, its certificate, the bound with and without the model error and the predicted
+contraction; exit 0 when a certified design exists, 1 when not,
 2 on bad input or, with --strict, on a pre-run warning (gains or disturbance that do not fit
 the vehicle; nothing is computed). With no options: the paper's helical dive with
 Disturbance 1, base DIARC. --data DIR (recorded learning trials, simulate --controller larc
