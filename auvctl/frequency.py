@@ -584,22 +584,22 @@ def responses(scenario: Scenario | None = None, controllers=("diarc", "ismc"), t
     processes (the trim runs and Jacobians are independent); the numbers are the same."""
     model = model_scenario(scenario or _default_scenario())
     omega = default_grid(model.dt) if omega is None else np.asarray(omega, dtype=float)
-    keys = {}
+    keys, jobs = {}, {}
     for controller in controllers:
         law = ctrl_mod.make(controller)
         for trim in trims:
-            keys[(law.name, trim)] = (controller, (
-                *simulator.loop_key(model, law), repr(model.to_dict()), trim, n_random, seed,
-                omega.tobytes(), operating))
-    jobs = [(model, c, trim, n_random, seed, omega, operating)
-            for (_, trim), (c, key) in keys.items() if not _RESP_CACHE.contains(key)]
+            key = (*simulator.loop_key(model, law), repr(model.to_dict()), trim, n_random,
+                   seed, omega.tobytes(), operating)
+            keys[(law.name, trim)] = key
+            if not _RESP_CACHE.contains(key):
+                jobs[key] = (model, controller, trim, n_random, seed, omega, operating)
     if workers > 1 and len(jobs) > 1:
-        for job, r in zip(jobs, _in_processes(jobs, workers), strict=True):
-            _RESP_CACHE.get(keys[(ctrl_mod.make(job[1]).name, job[2])][1],
-                            lambda r=r: _with_frds(r, model))
-    return {nt: _RESP_CACHE.get(key, lambda c=c, tr=nt[1]: _with_frds(
-        _response_set(model, c, tr, n_random, seed, omega, operating), model))
-        for nt, (c, key) in keys.items()}
+        done = dict(zip(jobs, _in_processes(list(jobs.values()), workers), strict=True))
+    else:
+        done = {}
+    return {nt: _RESP_CACHE.get(key, lambda key=key: _with_frds(
+        done[key] if key in done else _response_set(*jobs[key]), model))
+        for nt, key in keys.items()}
 
 
 _JOBS: list = []        # the jobs of _in_processes, inherited by the forked children
@@ -912,7 +912,7 @@ def certificate(resp: dict, L, cutoff_hz: float, order: int, scenario: Scenario,
                                      _trial0_weights(r, name), "belief model, trial 0",
                                      None, horizon)
     if data is not None:
-        entries += _data_entries(resp, Q, L, data, curves, horizon)
+        entries += _data_entries(resp, Q, L, data, curves, lc, horizon)
     return Certificate(gains=gains, cutoff_hz=cutoff_hz, order=order, dt=scenario.dt,
                        scenario=scenario.label, draws=list(labels or []), omega=om,
                        entries=entries, curves=curves, lc=lc, learning_filter=learning_filter,
@@ -986,8 +986,8 @@ def _interp_lc(om, lc, omega) -> np.ndarray:
 def _trial0_weights(r: dict, name: str) -> tuple:
     """(ω, W): trial 0's error spectrum as the user can predict it — the base law on the
     belief under the declared disturbance (:func:`model_scenario`, zero phases), simulated
-    once per response set and kept in it (a set without its model: unit weight at the
-    disturbance line ω0)."""
+    once per model and law (cached; a set without its model: unit weight at the disturbance
+    line ω0)."""
     if "_base" not in r:        # a response set built by hand: the disturbance line alone
         return np.array([OMEGA_DIST]), np.ones((1, 3))
     model, law = r["_base"], ctrl_mod.make(name)
@@ -1020,9 +1020,7 @@ def _monotone_entries(name, trim, om, Q, lc, labels, weights, source, data=None,
     return out
 
 
-
-
-def _data_entries(resp, Q, L, data, curves, horizon: int = MONOTONE_TRIALS) -> list:
+def _data_entries(resp, Q, L, data, curves, lc, horizon: int = MONOTONE_TRIALS) -> list:
     name = _law(data)
     r = resp[(name, data.trim)]
     om = r["omega"]
@@ -1042,16 +1040,15 @@ def _data_entries(resp, Q, L, data, curves, horizon: int = MONOTONE_TRIALS) -> l
                     "model_trim": data.trim,
                     "gain": float(np.asarray(L)[a]) if np.ndim(L) == 1 and a < 3 else None})
     # the monotone check on the disc: (C L)_ii + ρ_i·|C_ii|·|L_ii|·e^{jθ}, θ sampled
-    lc0 = np.diagonal(r["C"][0] @ (np.diag(L)[None] if np.ndim(L) == 1 else np.asarray(L)),
-                      axis1=-2, axis2=-1)
+    lc0 = lc[(name, data.trim)][0]                                # the belief's (C L)_ii
     c_ii = np.abs(np.diagonal(r["C"][0], axis1=-2, axis2=-1))
     l_ii = np.abs(np.asarray(L)[None, :] if np.ndim(L) == 1 else
                   np.diagonal(np.asarray(L), axis1=-2, axis2=-1))
     theta = np.exp(2j * np.pi * np.arange(DISC_POINTS) / DISC_POINTS)
-    lc = np.concatenate([lc0[None], lc0[None] + theta[:, None, None] * (
+    disc = np.concatenate([lc0[None], lc0[None] + theta[:, None, None] * (
         np.asarray(data.rho) * c_ii * l_ii)[None]])
-    mono = _monotone_entries(name, "measured", om, Q, lc,
-                             [f"belief at {data.trim} + measured error"] * lc.shape[0],
+    mono = _monotone_entries(name, "measured", om, Q, disc,
+                             [f"belief at {data.trim} + measured error"] * disc.shape[0],
                              data.trial0, "measured trial 0", data, horizon)
     return out + mono
 

@@ -272,21 +272,19 @@ def model_error(rec: Record, C_model, trim: str = "", omega_max: float | None = 
     C_at = {}                                      # C at the bins any pair excites
     for j, _ in enumerate(pairs):
         du = dU[j]
-        de = _spectra(rec.errors[j + 1] - rec.errors[j], w)[keep]
+        de_t = rec.errors[j + 1] - rec.errors[j]
+        de = _spectra(de_t, w)[keep]
         if not np.any(np.abs(du) > 0):
             raise FieldError("data", rec.source, f"trials {j} and {j + 1} ran with the same "
                              "learned shift: nothing was learned between them, so they "
                              "measure nothing")
         power = np.concatenate([np.abs(du) ** 2, (np.abs(du) ** 2).sum(axis=1)[:, None]], 1)
         ref_peak = power.max(axis=0) if ref_peak is None else ref_peak
-        g = _coherence(rec, j, omega, dt)
+        g = _coherence(shifts[j + 1] - shifts[j], de_t, omega, dt)
         strong = power >= POWER_MIN * np.maximum(ref_peak, 1e-300)    # per axis and in total
         ex = strong[:, :3] & (g >= COHERENCE_MIN)
         idx = np.flatnonzero(ex.any(axis=1))
-        for k in idx:
-            if k not in C_at:
-                C_at[k] = None
-        need = [k for k in idx if C_at[k] is None]
+        need = [k for k in idx if k not in C_at]
         if need:
             for k, c in zip(need, np.asarray(C_model(omega[need])), strict=True):
                 C_at[k] = c
@@ -355,11 +353,9 @@ def error_spectrum(t, errors, omega_max: float | None = None) -> tuple:
     return omega[keep], W[keep]
 
 
-def _coherence(rec: Record, j: int, omega: np.ndarray, dt: float) -> np.ndarray:
-    """γ²(ΔU_i, Δe_i) of pair j per axis on ``omega`` (nearest Welch bin)."""
-    du = rec.shifts[j + 1] - rec.shifts[j]
-    de = rec.errors[j + 1] - rec.errors[j]
-    nper = min(len(rec.t), max(16, int(round(SEGMENT_S / dt))))
+def _coherence(du: np.ndarray, de: np.ndarray, omega: np.ndarray, dt: float) -> np.ndarray:
+    """γ²(ΔU_i, Δe_i) per axis on ``omega`` (nearest Welch bin)."""
+    nper = min(len(du), max(16, int(round(SEGMENT_S / dt))))
     f, g = signal.coherence(du, de, fs=1.0 / dt, nperseg=nper, axis=0)
     idx = np.clip(np.searchsorted(2 * math.pi * f, omega), 0, len(f) - 1)
     return np.nan_to_num(g[idx], nan=0.0)

@@ -135,7 +135,7 @@ def check_vary(vary) -> tuple:
     items = [v for v in items if v]
     bad = [v for v in items if v not in SOURCES]
     if bad or not items:
-        raise FieldError("vary", ",".join(items) if isinstance(vary, str) or items else vary,
+        raise FieldError("vary", vary if isinstance(vary, str) else ",".join(map(str, vary)),
                          f"must name one or more of {', '.join(SOURCES)} (comma-separated)")
     return tuple(v for v in SOURCES if v in items)
 

@@ -17,7 +17,7 @@ from .. import files
 from ..errors import FieldError
 from ..measured import MIN_TRIALS, Record, record
 from ..spec import RunSpec
-from .common import FLAGS, check_config_trust, given_fields
+from .common import FLAGS, check_config_trust, given_fields, int_field
 
 # what the recorded loop is: taken from the data, and a flag must agree with it
 LOOP_FIELDS = ("trajectory", "disturbance", "dt", "deviation", "seed", "model", "vehicle",
@@ -36,17 +36,6 @@ def add_data_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--trust-config", action="store_true",
                    help="with --data, run the Python files its config.json names (model, "
                         "trajectory or disturbance) even though they changed since the run")
-
-
-def _count(text: str) -> int:
-    try:
-        n = int(str(text).strip())
-    except ValueError:
-        n = -1
-    if n < MIN_TRIALS:
-        raise FieldError("data_trials", text, f"must be a whole number ≥ {MIN_TRIALS} (the "
-                         "model error is measured between two trials)")
-    return n
 
 
 def _loop_spec(command: str, args, folder: Path) -> RunSpec:
@@ -89,7 +78,7 @@ def data_record(args, folder: Path | None, base_law: str) -> Record | None:
     """The first --data-trials trials of the learning run in ``folder`` on ``base_law``."""
     if folder is None:
         return None
-    n = _count(args.data_trials)
+    n = int_field("data_trials", args.data_trials, MIN_TRIALS)
     try:
         case = files.read_case(folder)
     except FieldError as exc:

@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .. import _deprecations
+from .. import _deprecations, measured
 from .. import controllers as ctrl_mod
 from .. import frequency as freq
 from ..conventions import OMEGA_DIST, PATH_AXES, TRIMS
@@ -145,7 +145,7 @@ def design(scenario: Scenario | None = None, base: str = "diarc", margin: float 
     lins = belief_linearization(belief_scenario(sc), base)
     resp = freq.responses(sc, (base,), trims, n_random, workers=workers)
     name = ctrl_mod.make(base).name
-    if data is not None and not hasattr(data, "rho"):
+    if isinstance(data, measured.Record):
         data = freq.measure(resp, data)
     om = resp[(name, trims[0])]["omega"]
     Ch = nominal_response(lins, om)
