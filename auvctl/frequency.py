@@ -408,12 +408,12 @@ def _states(scenario: Scenario, law, t_lin: float, n_avg: int = 0,
 class _Linearizer:
     """Jacobians of the relative-coordinate step, built once with ``world`` symbolic."""
 
-    def __init__(self, scenario: Scenario, law) -> None:
-        step = cse_function(simulator.build_step(scenario, law))
+    def __init__(self, scenario: Scenario, law, open_at: int | None = None) -> None:
+        step = cse_function(simulator.build_step(scenario, law, open_at=open_at))
         nz = step.size1_in(0)
         zr = ca.SX.sym("zr", nz)
         t = ca.SX.sym("t")
-        ilc = ca.SX.sym("ilc", simulator.N_ILC)
+        ilc = ca.SX.sym("ilc", step.size1_in(2))      # with the opened τ_i last, if any
         world = ca.SX.sym("world", step.size1_in(3))
         traj = scenario.trajectory
 
@@ -424,7 +424,7 @@ class _Linearizer:
 
         pos0, R0, psi0 = frame(t)
         z_abs = ca.vertcat(pos0 + R0 @ zr[0:3], zr[3], zr[4] + psi0, zr[5:])
-        z_next = step(z_abs, t, ilc, world)[0]
+        z_next, log = step(z_abs, t, ilc, world)
         t1 = ca.SX.sym("t1")
         pos1, R1, psi1 = frame(t1)
         zn = ca.vertcat(R1.T @ (z_next[0:3] - pos1), z_next[3], z_next[4] - psi1, z_next[5:])
@@ -434,14 +434,33 @@ class _Linearizer:
             R0.T @ (zr[0:3] - pos0), zr[3], zr[4] - psi0, zr[5:])])
         self.jac = ca.Function("rel_jac", [zr, t, ilc, world],
                                [ca.jacobian(zn, zr), ca.jacobian(zn, ilc)])
+        if open_at is not None:     # the law's commanded τ_i: value and Jacobians
+            y = log[log.numel() - 1]
+            self.opened = ca.Function("opened", [zr, t, ilc, world],
+                                      [y, ca.jacobian(y, zr), ca.jacobian(y, ilc)])
 
 
 _LINEARIZERS = Cache("linearizers", 16)
 
 
-def _linearizer(scenario: Scenario, law) -> _Linearizer:
-    return _LINEARIZERS.get(simulator.loop_key(scenario, law),
-                            lambda: _Linearizer(scenario, law))
+def _linearizer(scenario: Scenario, law, open_at: int | None = None) -> _Linearizer:
+    return _LINEARIZERS.get((*simulator.loop_key(scenario, law), open_at),
+                            lambda: _Linearizer(scenario, law, open_at))
+
+
+def opened_loop(scenario: Scenario, law, open_at: int, tk: float, z) -> tuple:
+    """(A, B_w, C, D) of the closed loop at carried state ``z`` (time ``tk``) opened at
+    actuator ``open_at``, in relative coordinates: δz⁺ = A δz + B_w δw, commanded
+    δτ_i = C δz + D δw, with w the applied τ_i. Broken at the operating point's own τ_i
+    (the loop's steady input), the other inputs and the ILC shift at zero."""
+    lz = _linearizer(scenario, law, open_at)
+    world = simulator.world_vector(scenario)
+    zr = np.asarray(lz.to_rel(z, tk)).ravel()
+    u = np.zeros(simulator.N_ILC + 1)
+    u[-1] = float(lz.opened(zr, tk, u, world)[0])       # the commanded τ_i does not read w
+    A, B = (np.asarray(m) for m in lz.jac(zr, tk, u, world))
+    _, C, D = (np.atleast_2d(np.asarray(m)) for m in lz.opened(zr, tk, u, world))
+    return A, B[:, -1:], C, D[:, -1:]
 
 
 @dataclass
@@ -558,12 +577,25 @@ def linearize(trim: str = "helix", controller="ismc", scenario: Scenario | None 
                                                    "n_states": len(states)})
 
 
+def operating_state(trim: str, base: Scenario, law, t_lin: float = TRIM_DURATION - 10.0):
+    """(t, z, scenario): the carried state at ``t_lin`` of the undisturbed run of ``trim``
+    on ``base`` (give :func:`model_scenario`'s: the belief plant), the operating point
+    :func:`linearize` uses with ``operating="trim"`` (same run, same compiled loop)."""
+    duration = t_lin + AVG_EVERY * base.dt + 1.0
+    run_scen = trim_scenario(trim, base, disturbance=None, duration=duration)
+    (tk, z), = _states(run_scen, ctrl_mod.make(law), t_lin)
+    return tk, z, run_scen
+
+
 _DEFAULT = Cache("default_scenario", 1)
 
 
-def _default_scenario() -> Scenario:
+def default_scenario() -> Scenario:
     """The paper's helical dive with Disturbance 1 (one object, so caches stay warm)."""
     return _DEFAULT.get("s", lambda: Scenario.paper("helical", disturbance=1))
+
+
+_default_scenario = default_scenario
 
 
 # --------------------------------------------------------------------------------------------

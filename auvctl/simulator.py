@@ -50,6 +50,7 @@ LOG_STATE, LOG_TAU, LOG_ERR, LOG_NU_D = slice(0, 10), slice(10, 13), slice(13, 1
 LOG_INTERNALS = slice(21, None)
 # Layout of the carried vector z = [plant state, τ applied over the last sample, controller state]
 Z_STATE, Z_TAU_PREV, Z_CONTROLLER = slice(0, 10), slice(10, 13), slice(13, None)
+NU_INDEX = (5, 8, 9)          # u, q, r in the plant state: the actuated velocities
 
 
 class SimulationError(RuntimeError):
@@ -231,7 +232,29 @@ def saturate(tau_cmd, tau_max):
 N_D = 5      # generalised forces of an external-force input (Du, Dv, Dw, Dq, Dr)
 
 
-def build_step(scenario: Scenario, law, plant: str = "true") -> ca.Function:
+def velocity_errors(x, nu_d):
+    """e = [u − u_d, q − q_d, r − r_d] (Eq. 18)."""
+    return ca.vertcat(x[NU_INDEX[0]] - nu_d[0], x[NU_INDEX[1]] - nu_d[1],
+                      x[NU_INDEX[2]] - nu_d[2])
+
+
+def law_context(scenario: Scenario, t, x, nu_d, nu_d_dot, world) -> LawContext:
+    """What one sample offers the dynamics law (:class:`LawContext`), from the plant state,
+    the kinematics law's ν_d, ν̇_d and the ``world`` input (belief and Ω_θ bounds); the one
+    place it is assembled (the closed-loop step and :mod:`auvctl.loops`)."""
+    vehicle = scenario.vehicle
+    layout = world_layout(len(scenario.disturbance.phase), vehicle)
+    lo, hi = world[layout["theta_lo"]], world[layout["theta_hi"]]
+    p_bel = ParamSymbols(world[layout["belief"]], vehicle)
+    return LawContext(t=t, state=x, e=velocity_errors(x, nu_d), nu_d=nu_d, nu_d_dot=nu_d_dot,
+                      phi=model.regressors(x, nu_d_dot, vehicle),
+                      theta_belief=tuple(ca.vertcat(*th) for th in lumped(p_bel)),
+                      theta_lo=tuple(lo[sl] for sl in vehicle.theta_slices),
+                      theta_hi=tuple(hi[sl] for sl in vehicle.theta_slices), dt=scenario.dt)
+
+
+def build_step(scenario: Scenario, law, plant: str = "true",
+               open_at: int | None = None) -> ca.Function:
     """The closed-loop step ``(z, t, ilc, world) -> (z_next, log)`` as an SX Function.
 
     ``plant="true"`` (the simulator): the plant has the true parameters and the scenario's
@@ -239,9 +262,15 @@ def build_step(scenario: Scenario, law, plant: str = "true") -> ca.Function:
     disturbance is a held input, the step's ``ilc`` input then being [ilc (9); D (5)] — the
     trial replayed on the controller's own model (used by model-based learning). The
     controller side is the same expression either way.
+
+    ``open_at`` = i (0, 1, 2) opens the loop at actuator i, for loop-at-a-time analysis
+    (:mod:`auvctl.loops`): the plant and the law's update receive τ_i from one more entry at
+    the end of ``ilc`` instead of the law's, and the log ends with the law's commanded τ_i.
     """
     if plant not in ("true", "belief"):
         raise FieldError("plant", plant, "allowed: true, belief", "build_step")
+    if open_at not in (None, 0, 1, 2):
+        raise FieldError("open_at", open_at, "allowed: None, 0, 1, 2", "build_step")
     vehicle = scenario.vehicle
     law = law.for_vehicle(vehicle)
     nc = law.state_size()
@@ -249,12 +278,13 @@ def build_step(scenario: Scenario, law, plant: str = "true") -> ca.Function:
     nz = model.NX + model.NU + nc
     z = ca.SX.sym("z", nz)
     t = ca.SX.sym("t")
-    u_in = ca.SX.sym("ilc", N_ILC + (N_D if plant == "belief" else 0))
+    u_in = ca.SX.sym("ilc", N_ILC + (N_D if plant == "belief" else 0)
+                     + (0 if open_at is None else 1))
     ilc = u_in[:N_ILC]
     layout = world_layout(n_phase, vehicle)
     world = ca.SX.sym("world", layout["phase"].stop)
     x, tau_prev, c = z[Z_STATE], z[Z_TAU_PREV], z[Z_CONTROLLER.start:]
-    lo, hi, phase = world[layout["theta_lo"]], world[layout["theta_hi"]], world[layout["phase"]]
+    phase = world[layout["phase"]]
     p_true = ParamSymbols(world[layout["true"]], vehicle)
     p_bel = ParamSymbols(world[layout["belief"]], vehicle)
 
@@ -262,14 +292,11 @@ def build_step(scenario: Scenario, law, plant: str = "true") -> ca.Function:
     kin = kinematics_law(t, x, ilc, p_bel, tau_prev, scenario.trajectory, scenario.kinematics,
                          model_theta=law.model_theta(c, theta_belief))
     nu_d = kin["nu_d"]
-    e = ca.vertcat(x[5] - nu_d[0], x[8] - nu_d[1], x[9] - nu_d[2])   # Eq. 18
-    phi = model.regressors(x, kin["nu_d_dot"], vehicle)
-    ctx = LawContext(t=t, state=x, e=e, nu_d=nu_d, nu_d_dot=kin["nu_d_dot"], phi=phi,
-                     theta_belief=theta_belief,
-                     theta_lo=tuple(lo[sl] for sl in vehicle.theta_slices),
-                     theta_hi=tuple(hi[sl] for sl in vehicle.theta_slices), dt=scenario.dt)
+    ctx = law_context(scenario, t, x, nu_d, kin["nu_d_dot"], world)
     tau_cmd = law.control(ctx, c)
     tau = saturate(tau_cmd, scenario.limits.tau_max)
+    if open_at is not None:
+        tau = ca.vertcat(*[u_in[-1] if j == open_at else tau[j] for j in range(3)])
     c_next = law.update(ctx, c, tau)
 
     if plant == "true":
@@ -278,11 +305,12 @@ def build_step(scenario: Scenario, law, plant: str = "true") -> ca.Function:
             return model.rhs(xx, tau, d, p_true)
     else:
         def rhs(tt, xx):
-            return model.rhs(xx, tau, u_in[N_ILC:], p_bel)
+            return model.rhs(xx, tau, u_in[N_ILC:N_ILC + N_D], p_bel)
 
     x_next = model.rk4(rhs, x, scenario.dt, t)
     err = ca.vertcat(kin["eta1e"], kin["theta_e"], kin["psi_e"])
-    log = ca.vertcat(x, tau, err, nu_d, law.log(c))
+    log = ca.vertcat(x, tau, err, nu_d, law.log(c),
+                     *([] if open_at is None else [tau_cmd[open_at]]))
     return ca.Function("closed_loop_step" if plant == "true" else "belief_replay_step",
                        [z, t, u_in, world], [ca.vertcat(x_next, tau, c_next), log],
                        ["z", "t", "ilc", "world"], ["z_next", "log"])

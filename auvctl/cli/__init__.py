@@ -24,6 +24,7 @@ from . import (
     cache,
     ilc_check,
     ilc_design,
+    loops,
     montecarlo,
     plot,
     regressors,
@@ -32,8 +33,8 @@ from . import (
 )
 from .common import DEBUG_ENV, Parser, UsageError, error_message, field_message, one_line
 
-COMMANDS = (simulate, reproduce, plot, montecarlo, ilc_check, ilc_design, regressors, bench,
-            cache)
+COMMANDS = (simulate, reproduce, plot, montecarlo, ilc_check, ilc_design, loops, regressors,
+            bench, cache)
 
 
 def build_parser() -> argparse.ArgumentParser:

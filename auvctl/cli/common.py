@@ -37,7 +37,7 @@ FLAGS = {
     "runs": "--runs", "workers": "--workers", "scheduler": "--scheduler", "cases": "--cases",
     "out": "--out", "config": "--config", "resume": "--resume", "trust_config": "--trust-config",
     "keep_trials": "--keep-trials", "data": "--data", "data_trials": "--data-trials",
-    "margin": "--margin", "vary": "--vary",
+    "margin": "--margin", "vary": "--vary", "trims": "--trims",
 }
 METAVARS = {
     "trajectory": "{combined,helical,FILE.py:FUNC}", "disturbance": "{none,1,2,model,FILE.py:FUNC}",

@@ -6,6 +6,7 @@
 - :mod:`auvctl.plots.learning`: serial learning over trials;
 - :mod:`auvctl.plots.certificate`: the ILC design and its convergence certificate;
 - :mod:`auvctl.plots.montecarlo`: a Monte Carlo study;
+- :mod:`auvctl.plots.loops`: the cascade of :mod:`auvctl.loops` (python-control Bode, step);
 - :mod:`auvctl.plots.kinds`: the kinds of the results' ``.plot(kind)``, named as the files.
 
 Every figure is reached from here too (``auvctl.plots.position_errors``).
@@ -31,6 +32,7 @@ from __future__ import annotations
 
 from ..conventions import OMEGA_DIST, PATH_AXES
 from ..metrics import AXES, T_START
+from . import loops
 from .certificate import (
     AXIS_STYLE,
     contraction,
@@ -74,6 +76,7 @@ from .tracking import (
 )
 
 __all__ = [
+    "loops",
     # style
     "MAX_POINTS", "COLOURS", "LEARNING_COLOURS", "REFERENCE_STYLE", "theta_labels",
     "case_title", "result_tags",
