@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -120,3 +121,15 @@ def test_rows_are_finite_numbers(helix):
         assert np.isfinite([r.gain, r.bandwidth, r.design_bandwidth, r.crossover,
                             r.phase_margin]).all()
         assert r.gain_margin > 1.0
+
+
+def test_own_vehicle_model(capsys):
+    """A model file's vehicle and its own gains: the analysis is of that vehicle."""
+    remus = Path(__file__).resolve().parents[1] / "examples" / "models" / "remus100.py"
+    assert main(["loops", "--model", str(remus), "--trims", "helix",
+                 "--controller", "diarc", "--json", "--quiet"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    paper = default_scenario().belief.params
+    assert doc["channels"]["yaw"]["believed_inertia"] < 0.5 * paper.m66
+    assert doc["controllers"] == ["diarc"]
+    assert doc["channels"]["yaw"]["inner_over_outer"] < 1
