@@ -7,7 +7,7 @@ aliases (``auvctl.results``, ``auvctl.ilc``, ``auvctl.ilc_methods``, ``auvctl.io
 give the module that replaced them (:mod:`auvctl._deprecations`).
 """
 
-from . import _deprecations, disturbance, learning, loops, plots, reference
+from . import _deprecations, disturbance, learning, loops, plots, protocols, reference
 from ._version import __version__
 from .caches import clear_caches
 from .columns import Column
@@ -42,7 +42,7 @@ __all__ = ["AUVParams", "make_belief", "Trajectory", "Scenario", "Limits", "Kine
            "Trial", "SerialILC", "ModelILC", "RobustILC", "GradientILC", "ILCResult",
            "LearningError", "SensorNoise", "run_montecarlo", "MonteCarloResult", "certify",
            "Certificate", "Column", "clear_caches", "Vehicle", "Parameter", "ModelError",
-           "load_vehicle", "reference", "disturbance", "learning", "loops", "plots",
+           "load_vehicle", "reference", "disturbance", "learning", "loops", "plots", "protocols",
            "__version__"]
 
 # Renamed modules reached through __getattr__ (no file of their own): old name -> new. The

@@ -29,9 +29,9 @@ AUVCTL = [sys.executable, "-m", "auvctl.cli"]
 
 # name: (what the README says, command (OUT is replaced by a fresh folder), cache, long)
 COMMANDS = {
-    "reproduce-warm": ("about 20 s warm", [*AUVCTL, "reproduce", "--out", "OUT", "--quiet"],
+    "reproduce-warm": ("29 s warm", [*AUVCTL, "reproduce", "--out", "OUT", "--quiet"],
                        "warm", False),
-    "reproduce-cold": ("40-50 s the first time",
+    "reproduce-cold": ("74 s the first time",
                        [*AUVCTL, "reproduce", "--out", "OUT", "--quiet"], "cold", False),
     "ilc-check-warm": ("about 20 s", [*AUVCTL, "ilc-check", "--quiet"], "warm", False),
     "ilc-check-cold": ("about 20 s", [*AUVCTL, "ilc-check", "--quiet"], "cold", False),

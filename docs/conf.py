@@ -72,6 +72,7 @@ API_MODULES: list[tuple[str, str]] = [
     ("auvctl.frequency", "closed-loop linearisation and the convergence certificate"),
     ("auvctl.measured", "the model error measured on recorded learning trials"),
     ("auvctl.loops", "the cascade (inner velocity and kinematics loops) by python-control"),
+    ("auvctl.protocols", "the comparison protocols and DIARC's ablation"),
     ("auvctl.learning.surrogate", "the belief model: Ĉ(jω), filter banks, trial replay"),
     ("auvctl.learning.model", "model-based learning with virtual trials"),
     ("auvctl.learning.robust", "learning what repeats"),

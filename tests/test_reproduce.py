@@ -61,7 +61,7 @@ def test_tables_json_shape_and_ratios(table4):
     out, doc = table4
     tables = json.loads((out / "tables.json").read_text())
     assert tables == doc["tables"]
-    assert list(tables) == ["table4"]
+    assert list(tables) == ["table4", "protocols", "ablation"]
     t4 = tables["table4"]
     assert set(t4) == {"ours", "paper", "ratios"}
     cols = ["LARC-2", "LARC-1", "DIARC", "ISMC"]
@@ -186,3 +186,25 @@ def test_unknown_case_is_exit_2(capsys):
     assert main(["reproduce", "--cases", "helical-1"]) == 2
     err = capsys.readouterr()[1]
     assert err.startswith("auvctl reproduce: error: --cases: helical-1: ")
+
+
+def test_protocol_rows_and_ablation(table4):
+    """The protocol rows reuse the paper's runs where they are the same laws, and the
+    ablation's first row is the paper's DIARC."""
+    from auvctl.protocols import ABLATION, PROTOCOLS
+    out, doc = table4
+    tables = json.loads((out / "tables.json").read_text())
+    total = {r["controller"]: r["metrics"]["total_mae"] for r in doc["runs"]
+             if r["iteration"] == 0}
+    prot = tables["protocols"]
+    assert list(prot) == list(PROTOCOLS)
+    rows = {name: p["cases"]["helical-d2"] for name, p in prot.items()}
+    assert rows["paper"]["ismc"] == total["ismc"] and rows["paper"]["diarc"] == total["diarc"]
+    assert rows["matched"]["ismc"] == rows["matched_gain"]["ismc"] != total["ismc"]
+    assert rows["matched"]["diarc"] == rows["matched_flow"]["diarc"] != total["diarc"]
+    for r in rows.values():
+        assert r["diarc_over_ismc"] == pytest.approx(r["diarc"] / r["ismc"], rel=1e-12)
+    abl = tables["ablation"]["helical-d2"]
+    assert list(abl) == list(ABLATION) and abl["paper gains"] == total["diarc"]
+    assert abl["adaptation off"] > 2 * abl["paper gains"]      # the surge channel needs it
+    assert "## DIARC ablation" in (out / "tables.md").read_text()

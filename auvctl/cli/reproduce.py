@@ -3,7 +3,8 @@ figures, the learning curves and the ILC certificate.
 
 Output folder (``--out DIR``)::
 
-    tables.md, tables.json        Tables 1–4, ours beside the paper's, with the ratios
+    tables.md, tables.json        Tables 1–4, ours beside the paper's, with the ratios; the
+                                  protocol rows and the DIARC ablation (auvctl.protocols)
     summary.txt                   the printed summary
     summary.json                  every run as simulate --json gives it, and "outputs" (the
                                   case folders and files of this run); the manifest, written
@@ -26,7 +27,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from .. import files
+from .. import files, protocols
 from ..errors import FieldError
 from ..paper import CASES, case_label
 from ..report import format_report, summary_table, table_doc, tables_markdown
@@ -70,6 +71,10 @@ def register(sub) -> None:
     p.add_argument("--no-certificate", dest="certificate", action="store_false",
                    help="skip the ILC certificate (its first computation takes ~20 s; it is "
                         "cached on disk after that)")
+    p.add_argument("--no-protocols", dest="protocols", action="store_false",
+                   help="skip the protocol rows (paper, matched_gain, matched_flow, matched: "
+                        "DIARC against ISMC under each) and the DIARC ablation, 28 more runs "
+                        "(run only when both ismc and diarc are among the controllers)")
     p.add_argument("--strict", action="store_true",
                    help=FIELD_DOC["strict"] + " (the paper's cases have no pre-run warning)")
     add_output_arguments(p, "write the tables, figures and one folder per case here (an "
@@ -101,6 +106,9 @@ def run(args: argparse.Namespace) -> int:
     laws = [LEARNING if built.learns(k) else law for k, law in enumerate(built.laws)]
     every = 1 if args.full else LOG_EVERY
     n_runs = len(cases) * sum(PAPER_ITERATIONS + 1 if law == LEARNING else 1 for law in laws)
+    run_protocols = args.protocols and {"ismc", "diarc"} <= set(spec.controller)
+    if run_protocols:
+        n_runs += protocols.n_runs(cases)
     bar = Progress(NAME, n_runs, unit="run", quiet=args.quiet)
     state = {"label": None, "k": -1, "base": 0}
 
@@ -115,6 +123,7 @@ def run(args: argparse.Namespace) -> int:
     if out_dir is not None:
         use_agg()
     runs, case_docs, docs, written, root = [], [], {}, [], []   # root: its files written
+    paper_totals, compared = {}, None
     started = False
     try:
         todo = iter_cases(laws, cases, progress=progress, ilc=spec.learning_law(),
@@ -135,6 +144,9 @@ def run(args: argparse.Namespace) -> int:
             case_docs.append(summ["case"])
             key, doc = table_doc(sc.name, results)
             docs[key] = doc
+            if run_protocols:
+                paper_totals[sc.name] = {r.controller: float(r.metrics.total_mae)
+                                         for r in results if r.controller in ("ismc", "diarc")}
             if out_dir is not None:
                 if not started:       # the first write: the earlier run's files go first
                     files.start_reproduce_folder(out_dir, cases)
@@ -151,6 +163,8 @@ def run(args: argparse.Namespace) -> int:
                 print()
             del case, results
         del todo
+        if run_protocols:
+            compared = protocols.run_protocols(paper_totals, progress=progress)
         cert_note = None
         if out_dir is not None and args.certificate and LEARNING in laws:
             bar.set_label("ILC certificate")
@@ -173,10 +187,12 @@ def run(args: argparse.Namespace) -> int:
                 else f"every {every}th sample ({every * 0.01:g} s)")
         note = (f"Time series stored at {rate}; metrics from every sample (dt = 0.01 s)."
                 + (f" {cert_note}." if cert_note else ""))
-        root += [files.atomic_write_text(Path(out_dir) / "tables.md",
-                                         tables_markdown(docs, wall_s=wall, note=note)),
-                 files.atomic_write_text(Path(out_dir) / "tables.json",
-                                         files.to_json(docs_for_json(docs), indent=1) + "\n"),
+        md = tables_markdown(docs, wall_s=wall, note=note)
+        if compared is not None:
+            md += "\n" + protocols.markdown(compared)
+        root += [files.atomic_write_text(Path(out_dir) / "tables.md", md),
+                 files.atomic_write_text(Path(out_dir) / "tables.json", files.to_json(
+                     docs_for_json(docs, compared), indent=1) + "\n"),
                  files.atomic_write_text(Path(out_dir) / "summary.txt", table + "\n")]
         # the manifest last: a folder without summary.json is incomplete (auvctl plot says so)
         files.finish_reproduce_folder(out_dir, [*cases, *root],
@@ -186,10 +202,13 @@ def run(args: argparse.Namespace) -> int:
               f"the figures to {out_dir} ({size / 1e6:.1f} MB)", file=sys.stderr)
     if args.json:
         sys.stdout.write(files.to_json({"runs": runs, "cases": case_docs,
-                                        "tables": docs_for_json(docs)}) + "\n")
+                                        "tables": docs_for_json(docs, compared)}) + "\n")
     else:
         print("Summary (totals over t ≥ 100 s; ours beside the paper's):")
         print(table)
+        if compared is not None:
+            print()
+            print(protocols.markdown(compared))
         if cert_note:
             print(cert_note)
     if not args.quiet:
@@ -208,8 +227,13 @@ def _drain(todo):
         yield from todo
 
 
-def docs_for_json(docs: dict) -> dict:
+def docs_for_json(docs: dict, compared: dict | None = None) -> dict:
     """tables.json: {"tableN": {"ours": {column: metrics}, "paper": {…}, "ratios": {"ours",
-    "paper"}}} — exactly those keys per table, in table order."""
-    return {key: {"ours": d["ours"], "paper": d["paper"], "ratios": d["ratios"]}
-            for key, d in sorted(docs.items())}
+    "paper"}}} — exactly those keys per table, in table order; with the protocol rows also
+    "protocols" ({name: {"statement", "cases": {case: {"ismc", "diarc",
+    "diarc_over_ismc"}}}}) and "ablation" ({case: {row: total}})."""
+    out = {key: {"ours": d["ours"], "paper": d["paper"], "ratios": d["ratios"]}
+           for key, d in sorted(docs.items())}
+    if compared is not None:
+        out |= {"protocols": compared["protocols"], "ablation": compared["ablation"]}
+    return out

@@ -21,7 +21,7 @@ import casadi as ca
 import numpy as np
 
 from .. import adaptation
-from ..errors import check_bool, check_number, check_sequence
+from ..errors import FieldError, check_bool, check_choice, check_number, check_sequence
 from ..params import LUMPED_SIZES as SIZES  # (5, 5, 4): θ1, θ2, θ3 of Eq. 21
 from ..params import lumped
 from .base import DynamicsLaw, LawContext, robust_bound
@@ -43,6 +43,14 @@ class DIARCGains:
     indefinite. ``tau_f`` is the time constant of the regression filter H_f; the filtered
     applied input it produces is the state block ``tau_filt``.
 
+    ``adapt`` is one bool for all three channels or three (surge, pitch, yaw): False for a
+    channel freezes its θ̂_i and Γ_i (the scalar False also freezes d̂, as before 0.4.3).
+    ``fast`` = False removes the fast dynamic compensation U_a2 = −d̂ (d̂ stays 0; d_cmax still
+    enters h_i). ``flow`` chooses the model of the kinematics law's derivative flow:
+    ``"estimate"`` (default: the θ̂ DIARC compensates with) or ``"belief"`` (the fixed belief,
+    as ISMC's; the ``matched`` protocol, docs/protocol.md). These three are the ablations and
+    protocols of ``auvctl reproduce``.
+
     ``nu=`` (the spelling of 0.2) was removed in 0.4.0: write ``nu_norm=``.
 
     With the paper's α, ν and Γ(0), Γ_i grows to trace ρ_M within seconds and Eq. 30 then
@@ -62,7 +70,9 @@ class DIARCGains:
     D_max: tuple = (110.0, 50.0, 50.0)           # D_imax (chosen, see above)
     rho_M: tuple = (1000.0, 1000.0, 1000.0)      # ρ_Mi (chosen)
     tau_f: float = 0.2                           # H_f time constant, s (chosen)
-    adapt: bool = True
+    adapt: bool | tuple = True                   # all channels, or (surge, pitch, yaw)
+    fast: bool = True                            # U_a2 = −d̂ on
+    flow: str = "estimate"                       # kinematics flow model: estimate, belief
 
     def __post_init__(self) -> None:
         for name in ("k", "eps", "dc_max", "nu_norm", "alpha", "gamma0", "rate_max", "gamma_dc",
@@ -73,7 +83,28 @@ class DIARCGains:
                 what="finite numbers (surge, pitch, yaw)", positive=not zero_ok,
                 nonnegative=zero_ok))
         check_number(self.tau_f, "tau_f", "DIARCGains", positive=True, note="s")
-        object.__setattr__(self, "adapt", check_bool(self.adapt, "adapt", "DIARCGains"))
+        if isinstance(self.adapt, (list, tuple)):
+            if len(self.adapt) != 3:
+                raise FieldError("adapt", self.adapt, "must be True, False or three of them "
+                                 "(surge, pitch, yaw)", "DIARCGains")
+            object.__setattr__(self, "adapt", tuple(
+                check_bool(a, "adapt", "DIARCGains") for a in self.adapt))
+        else:
+            object.__setattr__(self, "adapt", check_bool(self.adapt, "adapt", "DIARCGains"))
+        object.__setattr__(self, "fast", check_bool(self.fast, "fast", "DIARCGains"))
+        check_choice(self.flow, "flow", FLOWS, "DIARCGains")
+
+    def adapts(self, i: int) -> bool:
+        """Whether channel i's θ̂_i adapts."""
+        return self.adapt[i] if isinstance(self.adapt, tuple) else self.adapt
+
+    @property
+    def adapts_dc(self) -> bool:
+        """Whether d̂ adapts (off with the scalar ``adapt=False`` or ``fast=False``)."""
+        return self.fast and self.adapt is not False
+
+
+FLOWS = ("estimate", "belief")
 
 
 def _layout(sizes=SIZES):
@@ -128,7 +159,10 @@ class DIARC(DynamicsLaw):
         return c[a:b]
 
     def model_theta(self, c, theta_belief):
-        """DIARC compensates with θ̂, so its belief flow uses θ̂ too."""
+        """DIARC compensates with θ̂, so its belief flow uses θ̂ too (``flow="belief"``: the
+        fixed belief)."""
+        if self.gains.flow == "belief":
+            return theta_belief
         return tuple(self._get(c, f"theta{i}") for i in range(3))
 
     def control(self, ctx: LawContext, c):
@@ -142,7 +176,7 @@ class DIARC(DynamicsLaw):
             tau.append(-g.k[i] * ctx.e[i]                      # U_s1, Eq. 23
                        - ca.dot(phi, theta_hat)                 # U_a1, Eq. 23
                        - h ** 2 * ctx.e[i] / (4 * g.eps[i])     # U_s2, Eq. 27
-                       - d_hat[i])                              # U_a2, Eq. 24
+                       - (d_hat[i] if g.fast else 0))           # U_a2, Eq. 24
         return ca.vertcat(*tau)
 
     def regression(self, ctx: LawContext, c):
@@ -165,7 +199,7 @@ class DIARC(DynamicsLaw):
         for i, n in enumerate(self.sizes):
             theta_hat = self._get(c, f"theta{i}")
             Gamma = ca.reshape(self._get(c, f"Gamma{i}"), n, n)
-            if g.adapt:
+            if g.adapts(i):
                 theta_next, Gamma_next, _ = adaptation.ls_update(
                     theta_hat, Gamma, psi_f[i], tau_filt[i], ctx.theta_lo[i],
                     ctx.theta_hi[i], g.rate_max[i], g.nu_norm[i], g.alpha[i], g.rho_M[i], dt)
@@ -179,7 +213,7 @@ class DIARC(DynamicsLaw):
         d_hat = self._get(c, "d_hat")
         parts["d_hat"] = ca.vertcat(*[
             adaptation.dc_update(d_hat[i], ctx.e[i], g.gamma_dc[i], g.dc_max[i],
-                                 g.rate_max_dc[i], dt) if g.adapt else d_hat[i]
+                                 g.rate_max_dc[i], dt) if g.adapts_dc else d_hat[i]
             for i in range(3)])
         nu = ca.vertcat(*[ctx.state[j] for j in NU_INDEX])
         nu_f = self._get(c, "nu_f")

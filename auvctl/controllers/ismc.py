@@ -13,7 +13,9 @@ with φ_i the regressor of Eq. 20 and b_i the boundary-layer width.
 
 Gain rule (docs/protocol.md, "Comparing fairly"): k_i equals DIARC's linear gain, η_i equals
 DIARC's robust bound h_i (Eq. 27, same D_max and d_cmax), and the layer b_i = 4ε_i/h_i so that
-inside it the switching term equals DIARC's robust term −h_i² e_i/(4ε_i).
+inside it the switching term equals DIARC's robust term −h_i² e_i/(4ε_i). The rule does not
+equalise the proportional action: −Θλe adds Θ_i·λ to ISMC's (``auvctl loops``);
+``lam_in_equivalent=False`` drops that term (the ``matched`` protocol).
 """
 
 from __future__ import annotations
@@ -23,7 +25,7 @@ from dataclasses import asdict, dataclass
 import casadi as ca
 import numpy as np
 
-from ..errors import check_number, check_sequence
+from ..errors import check_bool, check_number, check_sequence
 from .base import DynamicsLaw, LawContext, robust_bound
 
 
@@ -36,6 +38,7 @@ class ISMCGains:
     eps: tuple = (3000.0, 3000.0, 3000.0)
     D_max: tuple = (110.0, 50.0, 50.0)
     dc_max: tuple = (10.0, 20.0, 10.0)
+    lam_in_equivalent: bool = True   # −Θλe in the equivalent control (False: matched protocol)
 
     def __post_init__(self) -> None:
         for name in ("k", "eps", "D_max", "dc_max"):
@@ -45,6 +48,8 @@ class ISMCGains:
                 what="finite numbers (surge, pitch, yaw)", positive=not zero_ok,
                 nonnegative=zero_ok))
         check_number(self.lam, "lam", "ISMCGains", positive=True, note="1/s")
+        object.__setattr__(self, "lam_in_equivalent", check_bool(
+            self.lam_in_equivalent, "lam_in_equivalent", "ISMCGains"))
 
     @classmethod
     def from_diarc(cls, g, lam: float = 0.1) -> ISMCGains:
@@ -85,8 +90,8 @@ class ISMC(DynamicsLaw):
             h = robust_bound(phi, ctx.theta_lo[i], ctx.theta_hi[i], g.D_max[i], g.dc_max[i])
             layer = 4 * g.eps[i] / h
             switch = h * ca.fmin(ca.fmax(S[i] / layer, -1), 1)
-            tau.append(-ca.dot(phi, th) - inertia * g.lam * ctx.e[i]
-                       - g.k[i] * S[i] - switch)
+            lam_e = inertia * g.lam * ctx.e[i] if g.lam_in_equivalent else 0
+            tau.append(-ca.dot(phi, th) - lam_e - g.k[i] * S[i] - switch)
         return ca.vertcat(*tau)
 
     def update(self, ctx: LawContext, c, tau):
