@@ -103,6 +103,25 @@ def test_ilc_convergence_analysis_quick(tmp_path):
     assert cert["holds"] is True and 0 < cert["sup"] < 1
 
 
+@pytest.mark.slow
+def test_kinematics_map_quick_resumes(tmp_path):
+    """The map's smoke grid: a row per point with both laws' totals and ratios; a second run
+    finds them all in its journal and simulates nothing."""
+    script = Path(__file__).resolve().parents[1] / "analysis" / "kinematics_map.py"
+    cmd = [sys.executable, str(script), "--quick", "--workers", "1", "--out", str(tmp_path / "m")]
+    p = subprocess.run(cmd, capture_output=True, text=True, cwd=tmp_path, timeout=600)
+    assert p.returncode == 0, p.stderr
+    rows = [json.loads(x) for x in (tmp_path / "m" / "map.json").read_text().splitlines()]
+    assert sorted((r["k23"], r["delta"]) for r in rows) == [(4, 1), (4, 5), (8, 1), (8, 5)]
+    for r in rows:
+        t = r["totals"]
+        if not any(r["lost"].values()):
+            assert r["mean_ratio"] == pytest.approx(t["helical-d1/diarc"] / t["helical-d1/ismc"])
+    assert (tmp_path / "m" / "map.png").stat().st_size > 10_000
+    again = subprocess.run(cmd, capture_output=True, text=True, cwd=tmp_path, timeout=600)
+    assert again.returncode == 0 and "for 0 new points" in again.stdout
+
+
 def test_montecarlo_startup_quick(tmp_path):
     p = run("montecarlo_startup.py", "--quick", "--workers", "1", cwd=tmp_path)
     assert p.returncode == 0, p.stderr
