@@ -452,12 +452,17 @@ def opened_loop(scenario: Scenario, law, open_at: int, tk: float, z) -> tuple:
     """(A, B_w, C, D) of the closed loop at carried state ``z`` (time ``tk``) opened at
     actuator ``open_at``, in relative coordinates: δz⁺ = A δz + B_w δw, commanded
     δτ_i = C δz + D δw, with w the applied τ_i. Broken at the operating point's own τ_i
-    (the loop's steady input), the other inputs and the ILC shift at zero."""
+    (the loop's steady input, saturated), the other inputs and the ILC shift at zero. At a
+    saturated operating point the law's gain is really 0: then the row describes the loop
+    as if the actuator had room."""
     lz = _linearizer(scenario, law, open_at)
     world = simulator.world_vector(scenario)
     zr = np.asarray(lz.to_rel(z, tk)).ravel()
     u = np.zeros(simulator.N_ILC + 1)
-    u[-1] = float(lz.opened(zr, tk, u, world)[0])       # the commanded τ_i does not read w
+    # the applied τ_i: the law's command (it does not read w), saturated as the loop has it
+    lo = 0.0 if open_at == 0 else -scenario.limits.tau_max[open_at]
+    u[-1] = min(max(float(lz.opened(zr, tk, u, world)[0]), lo),
+                scenario.limits.tau_max[open_at])
     A, B = (np.asarray(m) for m in lz.jac(zr, tk, u, world))
     _, C, D = (np.atleast_2d(np.asarray(m)) for m in lz.opened(zr, tk, u, world))
     return A, B[:, -1:], C, D[:, -1:]

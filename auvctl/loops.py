@@ -2,7 +2,7 @@
 
 Every law on auvctl's shared kinematics law is a cascade per actuated channel (surge, pitch,
 yaw). Around each trim of the certificate (straight leg, level turn, helix; the belief plant,
-no disturbance: only what the vehicle knows) this module takes three loops apart:
+no disturbance: only what the vehicle knows) this module takes two loops apart:
 
 * **inner** (velocity, ν_d held): the belief plant's channel Θ_i ν̇_i = f_i(ν) + τ_i,
   linearised by CasADi, closed by the dynamics law. The law is linearised whole — every term
@@ -60,6 +60,7 @@ RATIO_WARN = 1.0                   # inner bandwidth below the kinematics loop's
 SEPARATION = 3.0                   # a cascade designer's usual inner/outer separation
 PM_WARN = 30.0                     # deg: a loop with less phase margin is flagged
 LINE_FLOOR = 0.05                  # a disturbance line: ≥ 5 % of the largest line's amplitude
+MARGINAL = 1e-9                    # |λ| = 1: the laws' held states (ISMC's e(0), frozen Γ)
 
 
 @dataclass
@@ -264,7 +265,9 @@ def _margins(L) -> tuple:
 
 
 def _stable(T) -> bool:
-    return bool(np.all(np.real(T.poles()) < 0))
+    """No pole in the closed right half plane (beyond the same tolerance as :data:`MARGINAL`
+    for the held states of the discrete loop)."""
+    return bool(np.all(np.real(T.poles()) < MARGINAL))
 
 
 def _bandwidth(T) -> float:
@@ -322,8 +325,6 @@ def _opened(scenario, law, i: int, tk: float, zk, dt: float):
     return L, rho
 
 
-MARGINAL = 1e-9     # |λ| = 1 are the laws' held states (ISMC's e(0), DIARC's frozen Γ)
-
 
 def _frd_margins(L, dt: float) -> tuple:
     """Margins of a loop from its python-control frequency response up to the Nyquist
@@ -366,7 +367,7 @@ def disturbance_lines(scenario: Scenario, speed: float = 1.5, span: float = 2000
 # --------------------------------------------------------------------------------------------
 def analyse(scenario: Scenario | None = None, controllers=("diarc", "ismc"), trims=TRIMS,
             t_lin: float = frequency.TRIM_DURATION - 10.0) -> LoopAnalysis:
-    """The inner, kinematics and guidance loops of each law and channel at each trim.
+    """The inner and kinematics loops of each law and channel at each trim.
 
     Parameters
     ----------
@@ -416,9 +417,10 @@ def _warnings(res: LoopAnalysis) -> list:
     for law in res.controllers():
         for ch in CHANNELS:
             ratio = res.inner_over_outer(law, ch)
-            inner = min(res.row(law, t, ch, "inner").bandwidth for t in res.trims())
-            outer = max(res.row(law, t, ch, "kinematics").design_bandwidth
-                        for t in res.trims())
+            worst = min(res.trims(), key=lambda t: res.row(law, t, ch, "inner").bandwidth
+                        / res.row(law, t, ch, "kinematics").design_bandwidth)
+            inner = res.row(law, worst, ch, "inner").bandwidth
+            outer = res.row(law, worst, ch, "kinematics").design_bandwidth
             if ratio < RATIO_WARN:
                 out.append(f"{law} {ch}: the cascade is inverted: the inner velocity loop's "
                            f"bandwidth ({inner:.3g} rad/s) is below the kinematics loop's "

@@ -13,13 +13,17 @@ Each protocol is a named pair of laws on the paper's cases, with everything else
 * ``matched`` — both (the fast compensation as the paper has it).
 * ``tuned`` — gains that ``auvctl tune`` wrote; not run here (no shipped tuned gains yet).
 
-The ablation switches off one part of DIARC at a time on the paper's gains.
+The ablation switches off one part of DIARC at a time on the paper's gains: the parameter
+adaptation θ̂ (all channels, then one channel; the fast compensation d̂ keeps adapting), the
+fast dynamic compensation U_a2 = −d̂, the nonlinear robust term.
 """
 
 from __future__ import annotations
 
+import numpy as np
+
 from .controllers import DIARC, ISMC, DIARCGains, ISMCGains
-from .paper import CASES
+from .paper import CASES, PAPER_DURATION
 from .scenarios import Scenario
 from .simulator import SimulationError, simulate
 
@@ -51,7 +55,8 @@ def ablation_laws() -> dict:
     """{row: DIARC law} of the ablation, the paper's gains with one part off."""
     off = {"surge": (False, True, True), "pitch": (True, False, True),
            "yaw": (True, True, False)}
-    laws = {"paper gains": DIARC(), "adaptation off": DIARC(DIARCGains(adapt=False))}
+    laws = {"paper gains": DIARC(),
+            "adaptation off": DIARC(DIARCGains(adapt=(False, False, False)))}
     laws |= {f"{ch} adaptation off": DIARC(DIARCGains(adapt=a)) for ch, a in off.items()}
     laws["fast compensation off"] = DIARC(DIARCGains(fast=False))
     laws["robust term off"] = DIARC(DIARCGains(eps=(NO_ROBUST_EPS,) * 3))
@@ -72,7 +77,13 @@ def n_runs(cases) -> int:
     return len(cases) * (2 + len(ABLATION) - 1)
 
 
-def run_protocols(paper_totals: dict, duration: float = 1000.0, progress=None) -> dict:
+def _ratio(d: float, i: float):
+    """DIARC/ISMC, or None when either law failed (a failure is reported by its total)."""
+    return d / i if np.isfinite(d) and np.isfinite(i) else None
+
+
+def run_protocols(paper_totals: dict, duration: float = PAPER_DURATION,
+                  progress=None) -> dict:
     """Per case, each protocol's totals and the DIARC ablation.
 
     ``paper_totals``: {case: {"ismc": total, "diarc": total}} of the paper's runs (reused:
@@ -97,7 +108,7 @@ def run_protocols(paper_totals: dict, duration: float = 1000.0, progress=None) -
                  "matched_flow": (paper["ismc"], diarc_f), "matched": (ismc_m, diarc_f)}
         for name, (i, d) in pairs.items():
             protocols[name]["cases"][case] = {"ismc": i, "diarc": d,
-                                              "diarc_over_ismc": d / i}
+                                              "diarc_over_ismc": _ratio(d, i)}
         row = {"paper gains": paper["diarc"]}
         for label, law in abl.items():
             if label != "paper gains":
@@ -115,8 +126,9 @@ def markdown(doc: dict) -> str:
     for name, p in doc["protocols"].items():
         for c in cases:
             v = p["cases"][c]
+            r = v["diarc_over_ismc"]
             out.append(f"| {name} | {c} | {v['ismc']:.4f} | {v['diarc']:.4f} | "
-                       f"{v['diarc_over_ismc']:.2f} |")
+                       + ("—" if r is None else f"{r:.2f}") + " |")
     out.append("")
     for n in doc["protocols"]:
         out += textwrap.wrap(f"- **{n}**: {STATEMENTS[n]}", width=100, subsequent_indent="  ")

@@ -133,3 +133,19 @@ def test_own_vehicle_model(capsys):
     assert doc["channels"]["yaw"]["believed_inertia"] < 0.5 * paper.m66
     assert doc["controllers"] == ["diarc"]
     assert doc["channels"]["yaw"]["inner_over_outer"] < 1
+
+
+@pytest.mark.parametrize("law", ["diarc", "ismc"])
+def test_opened_loop_closes_to_the_step(law):
+    """Closing the loop opened at any actuator (w = the commanded τ_i) gives back the
+    Jacobian of the unopened closed-loop step: L_i is a breaking of the toolbox's own loop."""
+    from auvctl import controllers, frequency, simulator
+    base = frequency.model_scenario(default_scenario())
+    tk, zk, sc = frequency.operating_state("helix", base, law)
+    lz = frequency._linearizer(sc, controllers.make(law))
+    zr = np.asarray(lz.to_rel(zk, tk)).ravel()
+    A0 = np.asarray(lz.jac(zr, tk, np.zeros(simulator.N_ILC), simulator.world_vector(sc))[0])
+    for i in range(3):
+        A, B, C, D = frequency.opened_loop(sc, controllers.make(law), i, tk, zk)
+        closed = A + B @ np.linalg.solve(np.eye(1) - D, C)
+        np.testing.assert_allclose(closed, A0, atol=1e-9 * max(1.0, np.abs(A0).max()))

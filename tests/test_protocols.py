@@ -36,7 +36,9 @@ def test_ablation_rows_switch_one_part_each():
     assert g["surge adaptation off"].adapt == (False, True, True)
     assert g["fast compensation off"].fast is False
     assert g["robust term off"].eps[0] > 1e9
-    assert [g[k].adapts_dc for k in g] == [True, False, True, True, True, False, True]
+    assert g["adaptation off"].adapt == (False, False, False)
+    # one part at a time: only the fast-compensation row stops d̂
+    assert [g[k].adapts_dc for k in g] == [True, True, True, True, True, False, True]
 
 
 def _short(law, duration=60.0):

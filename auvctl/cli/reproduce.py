@@ -73,8 +73,9 @@ def register(sub) -> None:
                         "cached on disk after that)")
     p.add_argument("--no-protocols", dest="protocols", action="store_false",
                    help="skip the protocol rows (paper, matched_gain, matched_flow, matched: "
-                        "DIARC against ISMC under each) and the DIARC ablation, 28 more runs "
-                        "(run only when both ismc and diarc are among the controllers)")
+                        "DIARC against ISMC under each) and the DIARC ablation, "
+                        f"{protocols.n_runs(CASES)} more runs on the four cases (run only when "
+                        "both ismc and diarc are among the controllers)")
     p.add_argument("--strict", action="store_true",
                    help=FIELD_DOC["strict"] + " (the paper's cases have no pre-run warning)")
     add_output_arguments(p, "write the tables, figures and one folder per case here (an "
