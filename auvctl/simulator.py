@@ -194,13 +194,19 @@ def decimate(result: SimResult, every: int) -> SimResult:
         internals={k: cut(v) for k, v in (result.internals or {}).items()}, info=info)
 
 
-def world_layout(n_phase: int, vehicle=None) -> dict:
+def n_gain_inputs(law) -> int:
+    """Gains a law reads from ``world`` (a :class:`~auvctl.controllers.Tunable`'s; else 0)."""
+    return int(getattr(law, "n_inputs", 0))
+
+
+def world_layout(n_phase: int, vehicle=None, n_gains: int = 0) -> dict:
     """Named slices of the ``world`` vector: true params, belief, θ bounds, phases (sizes
-    from the vehicle model, the paper's by default)."""
+    from the vehicle model, the paper's by default), then ``n_gains`` gains of a tunable law
+    (an empty slice for every other law); ``["gains"].stop`` is the vector's length."""
     vehicle = PAPER if vehicle is None else vehicle
     n_p, n_theta = len(vehicle.names), vehicle.n_theta
     sizes = {"true": n_p, "belief": n_p, "theta_lo": n_theta, "theta_hi": n_theta,
-             "phase": n_phase}
+             "phase": n_phase, "gains": n_gains}
     out, a = {}, 0
     for name, n in sizes.items():
         out[name] = slice(a, a + n)
@@ -208,14 +214,16 @@ def world_layout(n_phase: int, vehicle=None) -> dict:
     return out
 
 
-def world_vector(scenario: Scenario) -> np.ndarray:
-    """The numeric ``world`` input, laid out by :func:`world_layout`."""
+def world_vector(scenario: Scenario, law=None) -> np.ndarray:
+    """The numeric ``world`` input, laid out by :func:`world_layout` (with ``law``'s gain
+    values at the end when it is tunable)."""
     mins, maxs = scenario.belief.theta_bounds()
     parts = {"true": scenario.true_params.to_vector(),
              "belief": scenario.belief.params.to_vector(),
              "theta_lo": np.concatenate(mins), "theta_hi": np.concatenate(maxs),
-             "phase": np.asarray(scenario.disturbance.phase, dtype=float)}
-    layout = world_layout(len(parts["phase"]), scenario.vehicle)
+             "phase": np.asarray(scenario.disturbance.phase, dtype=float),
+             "gains": law.values() if n_gain_inputs(law) else np.zeros(0)}
+    layout = world_layout(len(parts["phase"]), scenario.vehicle, len(parts["gains"]))
     world = np.empty(sum(sl.stop - sl.start for sl in layout.values()))
     for name, sl in layout.items():
         world[sl] = parts[name]
@@ -238,19 +246,22 @@ def velocity_errors(x, nu_d):
                       x[NU_INDEX[2]] - nu_d[2])
 
 
-def law_context(scenario: Scenario, t, x, nu_d, nu_d_dot, world) -> LawContext:
+def law_context(scenario: Scenario, t, x, nu_d, nu_d_dot, world,
+                n_gains: int = 0) -> LawContext:
     """What one sample offers the dynamics law (:class:`LawContext`), from the plant state,
-    the kinematics law's ν_d, ν̇_d and the ``world`` input (belief and Ω_θ bounds); the one
-    place it is assembled (the closed-loop step and :mod:`auvctl.loops`)."""
+    the kinematics law's ν_d, ν̇_d and the ``world`` input (belief, Ω_θ bounds, and the
+    ``n_gains`` gains of a tunable law); the one place it is assembled (the closed-loop step
+    and :mod:`auvctl.loops`)."""
     vehicle = scenario.vehicle
-    layout = world_layout(len(scenario.disturbance.phase), vehicle)
+    layout = world_layout(len(scenario.disturbance.phase), vehicle, n_gains)
     lo, hi = world[layout["theta_lo"]], world[layout["theta_hi"]]
     p_bel = ParamSymbols(world[layout["belief"]], vehicle)
     return LawContext(t=t, state=x, e=velocity_errors(x, nu_d), nu_d=nu_d, nu_d_dot=nu_d_dot,
                       phi=model.regressors(x, nu_d_dot, vehicle),
                       theta_belief=tuple(ca.vertcat(*th) for th in lumped(p_bel)),
                       theta_lo=tuple(lo[sl] for sl in vehicle.theta_slices),
-                      theta_hi=tuple(hi[sl] for sl in vehicle.theta_slices), dt=scenario.dt)
+                      theta_hi=tuple(hi[sl] for sl in vehicle.theta_slices), dt=scenario.dt,
+                      gain_inputs=world[layout["gains"]] if n_gains else None)
 
 
 def build_step(scenario: Scenario, law, plant: str = "true",
@@ -281,8 +292,9 @@ def build_step(scenario: Scenario, law, plant: str = "true",
     u_in = ca.SX.sym("ilc", N_ILC + (N_D if plant == "belief" else 0)
                      + (0 if open_at is None else 1))
     ilc = u_in[:N_ILC]
-    layout = world_layout(n_phase, vehicle)
-    world = ca.SX.sym("world", layout["phase"].stop)
+    n_gains = n_gain_inputs(law)
+    layout = world_layout(n_phase, vehicle, n_gains)
+    world = ca.SX.sym("world", layout["gains"].stop)
     x, tau_prev, c = z[Z_STATE], z[Z_TAU_PREV], z[Z_CONTROLLER.start:]
     phase = world[layout["phase"]]
     p_true = ParamSymbols(world[layout["true"]], vehicle)
@@ -292,7 +304,7 @@ def build_step(scenario: Scenario, law, plant: str = "true",
     kin = kinematics_law(t, x, ilc, p_bel, tau_prev, scenario.trajectory, scenario.kinematics,
                          model_theta=law.model_theta(c, theta_belief))
     nu_d = kin["nu_d"]
-    ctx = law_context(scenario, t, x, nu_d, kin["nu_d_dot"], world)
+    ctx = law_context(scenario, t, x, nu_d, kin["nu_d_dot"], world, n_gains)
     tau_cmd = law.control(ctx, c)
     tau = saturate(tau_cmd, scenario.limits.tau_max)
     if open_at is not None:
@@ -329,7 +341,8 @@ def loop_key(scenario: Scenario, law, plant: str = "true") -> tuple:
     vehicle), the law's type and configuration, and the plant ("true" or "belief"). The one
     structural key of every cache of loops, linearisers and filters built from a step."""
     return (scenario.trajectory.func, scenario.trajectory.name, scenario.disturbance.func,
-            len(scenario.disturbance.phase), type(law).__name__, repr(law.to_dict()),
+            len(scenario.disturbance.phase), type(law).__name__,
+            repr(getattr(law, "structure", law.to_dict)()),
             repr(scenario.kinematics), scenario.dt, scenario.limits.tau_max, scenario.vehicle,
             plant)
 
@@ -434,7 +447,7 @@ class Loop:
         return z
 
     def run(self, scenario: Scenario, ilc: np.ndarray | None = None, progress=None,
-            log_every: int = 1, on_chunk=None):
+            log_every: int = 1, on_chunk=None, law=None):
         """Integrate the whole horizon; returns the stored ``(t, log)``.
 
         Parameters
@@ -454,6 +467,9 @@ class Loop:
             (m, n_log) log block — after each chunk, or at full rate after each
             ``ON_CHUNK_BATCH`` chunks (and the last). The arrays may be reused for the next
             block: reduce them, do not keep them.
+        law : DynamicsLaw, optional
+            The law whose gain values a tunable loop reads (:class:`~auvctl.controllers.Tunable`;
+            one compiled loop serves every gain set); default the loop's own.
 
         Returns
         -------
@@ -478,7 +494,7 @@ class Loop:
             if ilc.shape != (n, self.n_in):
                 raise FieldError("ilc", f"array of shape {ilc.shape}",
                                  f"must have shape ({n}, {self.n_in})", "Loop.run")
-        world = np.ascontiguousarray(world_vector(scenario), dtype=float)
+        world = np.ascontiguousarray(world_vector(scenario, law or self.law), dtype=float)
         z = carried_state(scenario, self.law)
         n_log = self.step.size1_out(1)
         t_out = np.arange(0, n, every) * dt        # = (arange(n) * dt)[::every], bit for bit
@@ -728,7 +744,8 @@ def simulate(scenario: Scenario, controller="ismc", ilc: np.ndarray | None = Non
             if late.any():
                 tail.add(t_blk[late], block[late][:, LOG_STATE])
 
-    t, log = loop.run(scenario, ilc, progress, log_every=int(log_every), on_chunk=on_chunk)
+    t, log = loop.run(scenario, ilc, progress, log_every=int(log_every), on_chunk=on_chunk,
+                      law=law)
     wall = time.perf_counter() - t_built
     viol = tally.violations()
     if strict:

@@ -56,6 +56,7 @@ API_MODULES: list[tuple[str, str]] = [
     ("auvctl.controllers.base", "the dynamics-law interface"),
     ("auvctl.controllers.diarc", "DIARC"),
     ("auvctl.controllers.ismc", "integral sliding mode"),
+    ("auvctl.controllers.tunable", "gains as inputs of the compiled loop"),
     ("auvctl.scenarios", "the world a controller acts in"),
     ("auvctl.simulator", "the closed loop"),
     ("auvctl.compiled", "C code generation and the compile cache"),

@@ -4,6 +4,7 @@ from ..errors import FieldError
 from .base import DynamicsLaw, LawContext
 from .diarc import DIARC, DIARCGains
 from .ismc import ISMC, ISMCGains
+from .tunable import Tunable
 
 REGISTRY = {"ismc": ISMC, "diarc": DIARC}
 
@@ -18,5 +19,5 @@ def make(spec) -> DynamicsLaw:
                      "a DynamicsLaw instance", "controllers.make")
 
 
-__all__ = ["DynamicsLaw", "LawContext", "DIARC", "DIARCGains", "ISMC", "ISMCGains", "make",
-           "REGISTRY"]
+__all__ = ["Tunable", "DynamicsLaw", "LawContext", "DIARC", "DIARCGains", "ISMC", "ISMCGains",
+           "make", "REGISTRY"]

@@ -38,6 +38,9 @@ class LawContext:
         Bounds of Ω_θ (Eq. 17).
     dt : float
         Sample time, s.
+    gain_inputs : SX, optional
+        The gains a :class:`~auvctl.controllers.tunable.Tunable` law reads from the step's
+        ``world`` input (None for every other law).
     """
 
     t: Any
@@ -50,6 +53,7 @@ class LawContext:
     theta_lo: tuple
     theta_hi: tuple
     dt: float
+    gain_inputs: Any = None
 
 
 
