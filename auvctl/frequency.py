@@ -459,12 +459,12 @@ def opened_loop(scenario: Scenario, law, open_at: int, tk: float, z) -> tuple:
     world = simulator.world_vector(scenario)
     zr = np.asarray(lz.to_rel(z, tk)).ravel()
     u = np.zeros(simulator.N_ILC + 1)
-    # the applied τ_i: the law's command (it does not read w), saturated as the loop has it
+    # the commanded τ_i and its Jacobians do not read w (the applied τ_i acts from the next
+    # sample on): one evaluation; w is the command, saturated as the loop has it
+    y, C, D = (np.atleast_2d(np.asarray(m)) for m in lz.opened(zr, tk, u, world))
     lo = 0.0 if open_at == 0 else -scenario.limits.tau_max[open_at]
-    u[-1] = min(max(float(lz.opened(zr, tk, u, world)[0]), lo),
-                scenario.limits.tau_max[open_at])
+    u[-1] = min(max(float(y[0, 0]), lo), scenario.limits.tau_max[open_at])
     A, B = (np.asarray(m) for m in lz.jac(zr, tk, u, world))
-    _, C, D = (np.atleast_2d(np.asarray(m)) for m in lz.opened(zr, tk, u, world))
     return A, B[:, -1:], C, D[:, -1:]
 
 
@@ -560,11 +560,11 @@ def linearize(trim: str = "helix", controller="ismc", scenario: Scenario | None 
     """
     if operating not in ("trim", "disturbed"):
         raise FieldError("operating", operating, "allowed: trim, disturbed", "linearize")
-    base = model_scenario(scenario or _default_scenario(), plant)
+    base = model_scenario(scenario or default_scenario(), plant)
     law = ctrl_mod.make(controller)
     n_avg = int(AVG_SPAN / (AVG_EVERY * base.dt)) if operating == "disturbed" else 0
     if duration is None:
-        duration = t_lin + (n_avg + 1) * AVG_EVERY * base.dt + 1.0
+        duration = _run_duration(t_lin, n_avg, base.dt)
     lin_scen = trim_scenario(trim, base, disturbance=base.disturbance, duration=duration)
     lz = _linearizer(lin_scen, law)
     run_scen = lin_scen if operating == "disturbed" else trim_scenario(
@@ -582,12 +582,18 @@ def linearize(trim: str = "helix", controller="ismc", scenario: Scenario | None 
                                                    "n_states": len(states)})
 
 
+def _run_duration(t_lin: float, n_avg: int, dt: float) -> float:
+    """A trim run's length: to ``t_lin``, the ``n_avg`` averaged states and one second more
+    (one length per (t_lin, n_avg): the trajectory and its compiled loop are shared)."""
+    return t_lin + (n_avg + 1) * AVG_EVERY * dt + 1.0
+
+
 def operating_state(trim: str, base: Scenario, law, t_lin: float = TRIM_DURATION - 10.0):
     """(t, z, scenario): the carried state at ``t_lin`` of the undisturbed run of ``trim``
     on ``base`` (give :func:`model_scenario`'s: the belief plant), the operating point
     :func:`linearize` uses with ``operating="trim"`` (same run, same compiled loop)."""
-    duration = t_lin + AVG_EVERY * base.dt + 1.0
-    run_scen = trim_scenario(trim, base, disturbance=None, duration=duration)
+    run_scen = trim_scenario(trim, base, disturbance=None,
+                             duration=_run_duration(t_lin, 0, base.dt))
     (tk, z), = _states(run_scen, ctrl_mod.make(law), t_lin)
     return tk, z, run_scen
 
@@ -599,8 +605,6 @@ def default_scenario() -> Scenario:
     """The paper's helical dive with Disturbance 1 (one object, so caches stay warm)."""
     return _DEFAULT.get("s", lambda: Scenario.paper("helical", disturbance=1))
 
-
-_default_scenario = default_scenario
 
 
 # --------------------------------------------------------------------------------------------
@@ -619,7 +623,7 @@ def responses(scenario: Scenario | None = None, controllers=("diarc", "ismc"), t
 
     ``workers`` > 1 computes the (law, trim) sets not yet cached in that many forked
     processes (the trim runs and Jacobians are independent); the numbers are the same."""
-    model = model_scenario(scenario or _default_scenario())
+    model = model_scenario(scenario or default_scenario())
     omega = default_grid(model.dt) if omega is None else np.asarray(omega, dtype=float)
     keys, jobs = {}, {}
     for controller in controllers:
@@ -879,7 +883,7 @@ def certify(scenario: Scenario | None = None, gains=None, cutoff_hz: float | Non
     linearisations (:func:`responses`).
     """
     t0 = time.perf_counter()
-    base = scenario or _default_scenario()
+    base = scenario or default_scenario()
     gains, cutoff_hz, order = _design(gains, cutoff_hz, order)
     resp = responses(base, controllers, trims, n_random, seed, omega, operating, workers)
     if isinstance(data, measured.Record):
@@ -1118,7 +1122,7 @@ def predicted_contraction(trim: str = "helix", controller="ismc", scenario=None,
                           operating: str = "disturbed") -> dict:
     """Per axis |Q(jω0)|·|1 − L_i C_ii(jω0)| of the belief model (plant = belief, zero
     disturbance phases: :func:`linearize`'s default), with C(jω0)."""
-    base = scenario or _default_scenario()
+    base = scenario or default_scenario()
     gains, cutoff_hz, order = _design(gains, cutoff_hz, order)
     lin = linearize(trim, controller, base, operating=operating)
     C0 = lin.response([omega0])[0]
@@ -1156,7 +1160,7 @@ def empirical_response(trim: str = "helix", controller="ismc", scenario=None,
     segments of one period). Returns a 3×3 ``control.FrequencyResponseData`` (ω in rad/s).
     """
     import control
-    base = scenario or _default_scenario()
+    base = scenario or default_scenario()
     duration = settle + period * (periods + 1)
     scen = trim_scenario(trim, base, disturbance=base.disturbance if disturbed else None,
                          duration=duration)
@@ -1227,7 +1231,7 @@ def measured_contraction(scenario=None, controller="ismc", iterations: int = 4, 
     3×3 coupling (``predicted``) and per axis with the diagonal only (``predicted_diag``,
     = |Q|·|1 − L_i C_ii| when Q(ω0) = 1). Also returns θ̂ spread between trials for DIARC.
     """
-    base = scenario or _default_scenario()
+    base = scenario or default_scenario()
     gains, cutoff_hz, order = _design(gains, cutoff_hz, order)
     trials, source = run_trials(base, controller, iterations, gains, cutoff_hz, order)
     ph = np.array([phasor(r.t, r.errors[:, :3], omega0) for r in trials])      # (J, 3)

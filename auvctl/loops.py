@@ -105,6 +105,7 @@ class LoopAnalysis:
     lines: dict                              # channel -> [rad/s, …]
     inertia: dict                            # channel -> believed Θ_i
     warnings: list
+    dt: float = 0.01                         # the loop's sample time, s
 
     def row(self, controller, trim, channel, loop) -> LoopRow:
         for r in self.rows:
@@ -185,7 +186,7 @@ class _Jacobians:
         nz = simulator.Z_CONTROLLER.start + law.state_size()
         z, t = ca.SX.sym("z", nz), ca.SX.sym("t")
         layout = simulator.world_layout(len(scenario.disturbance.phase), vehicle)
-        world = ca.SX.sym("world", layout["phase"].stop)
+        world = ca.SX.sym("world", layout["gains"].stop)
         x, tau_prev, c = z[simulator.Z_STATE], z[simulator.Z_TAU_PREV], z[simulator.Z_CONTROLLER]
         p_bel = ParamSymbols(world[layout["belief"]], vehicle)
         theta_belief = tuple(ca.vertcat(*th) for th in lumped(p_bel))
@@ -200,7 +201,7 @@ class _Jacobians:
         c_next = law.update(ctx, c, simulator.saturate(tau, scenario.limits.tau_max))
         e = ca.SX.sym("e", 3)
         tau_e = law.control(dataclasses.replace(ctx, e=e), c)
-        nu = ca.vertcat(*[x[j] for j in simulator.NU_INDEX])
+        nu = ca.vertcat(*[x[j] for j in model.NU_INDEX])
         # the belief plant, D = 0, at the held τ (steady at a trim), and the rates of the
         # errors the kinematics law regulates along it (x_e, θ_e, ψ_e: with α̇, β̇)
         xdot = model.rhs(x, tau_prev, ca.DM.zeros(model.ND), p_bel)
@@ -208,7 +209,6 @@ class _Jacobians:
         xi_dot = LieDerivative(t, x, ilc, xdot)(xi)
         angles = ca.vertcat(*[x[j] for j in ANGLE_INDEX[1:]])
         outs = {
-            "nu_d": kin["nu_d"], "nu_d_dot": kin["nu_d_dot"],
             "dnud_dpos": ca.jacobian(kin["nu_d"][0], x[0:3]),
             "dnud_dnu": ca.jacobian(kin["nu_d"], nu),
             "dnud_dang": ca.jacobian(kin["nu_d"][1:3], angles),
@@ -216,8 +216,8 @@ class _Jacobians:
             "B_nud": ca.jacobian(c_next, nu_d), "C_c": ca.jacobian(tau, c),
             "D_nu": ca.jacobian(tau, nu), "D_nud": ca.jacobian(tau, nu_d),
             "K_e": -ca.jacobian(tau_e, e),
-            "a": ca.jacobian(ca.vertcat(*[xdot[j] for j in simulator.NU_INDEX]), nu),
-            "b": ca.jacobian(ca.vertcat(*[xdot[j] for j in simulator.NU_INDEX]), tau_prev),
+            "a": ca.jacobian(ca.vertcat(*[xdot[j] for j in model.NU_INDEX]), nu),
+            "b": ca.jacobian(ca.vertcat(*[xdot[j] for j in model.NU_INDEX]), tau_prev),
             "g": ca.jacobian(xi_dot, nu),
         }
         self.names = tuple(outs)
@@ -228,8 +228,7 @@ class _Jacobians:
     def __call__(self, zk, tk, world) -> dict:
         ilc = np.zeros(simulator.N_ILC)
         nu_d, nu_d_dot = (np.asarray(v).ravel() for v in self.kin(zk, tk, world, ilc))
-        x = zk[simulator.Z_STATE]
-        e = np.array([x[j] for j in simulator.NU_INDEX]) - nu_d
+        e = np.asarray(simulator.velocity_errors(zk[simulator.Z_STATE], nu_d)).ravel()
         vals = self.fun(zk, tk, world, ilc, nu_d, nu_d_dot, e)
         return {n: np.atleast_2d(np.asarray(v, dtype=float)) for n, v in
                 zip(self.names, vals, strict=True)}
@@ -255,13 +254,6 @@ def _hold(dt: float):
 def _minreal(sys_):
     import control
     return control.minreal(sys_, tol=1e-9, verbose=False)
-
-
-def _margins(L) -> tuple:
-    """(gain margin, phase margin in deg, gain-crossover rad/s) of the loop L."""
-    import control
-    gm, pm, _, _, wgc, _ = control.stability_margins(L)
-    return (float(gm) if gm is not None else math.inf, float(pm), float(wgc))
 
 
 def _stable(T) -> bool:
@@ -325,13 +317,14 @@ def _opened(scenario, law, i: int, tk: float, zk, dt: float):
     return L, rho
 
 
-
 def _frd_margins(L, dt: float) -> tuple:
-    """Margins of a loop from its python-control frequency response up to the Nyquist
-    frequency π/dt (the polynomial method misplaces crossings of these high-order loops)."""
+    """(gain margin, phase margin in deg, gain-crossover rad/s) of the loop L, from its
+    python-control frequency response up to the Nyquist frequency π/dt (the polynomial
+    method misplaces crossings of these high-order loops)."""
     import control
     omega = np.logspace(-4, math.log10(0.99 * math.pi / dt), 3000)
-    return _margins(control.frequency_response(L, omega))
+    gm, pm, _, _, wgc, _ = control.stability_margins(control.frequency_response(L, omega))
+    return (float(gm) if gm is not None else math.inf, float(pm), float(wgc))
 
 
 # --------------------------------------------------------------------------------------------
@@ -407,7 +400,7 @@ def analyse(scenario: Scenario | None = None, controllers=("diarc", "ismc"), tri
                 systems[(law.name, trim, ch, "inner")] = (L_in, T_in)
                 systems[(law.name, trim, ch, "kinematics")] = (L, None)
     lines = disturbance_lines(scenario)
-    res = LoopAnalysis(scenario.name, rows, systems, lines, inertia, [])
+    res = LoopAnalysis(scenario.name, rows, systems, lines, inertia, [], scenario.dt)
     res.warnings = _warnings(res)
     return res
 

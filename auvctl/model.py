@@ -21,8 +21,9 @@ from .vehicle import CHANNELS, NX, STATE_NAMES, State, Values
 from .vehicles import PAPER
 
 NU, ND = 3, 5
-__all__ = ["NX", "NU", "ND", "STATE_NAMES", "kinematics", "accelerations", "rhs", "regressors",
-           "channel_forces", "rk4", "AUVModel"]
+NU_INDEX = (5, 8, 9)    # u, q, r in the plant state: the actuated velocities
+__all__ = ["NX", "NU", "ND", "NU_INDEX", "STATE_NAMES", "kinematics", "accelerations", "rhs",
+           "regressors", "channel_forces", "rk4", "AUVModel"]
 
 
 def kinematics(state):

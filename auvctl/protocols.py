@@ -96,13 +96,13 @@ def run_protocols(paper_totals: dict, duration: float = PAPER_DURATION,
     protocols = {name: {"statement": STATEMENTS[name], "cases": {}} for name in PROTOCOLS}
     ablation = {}
     abl = ablation_laws()
+    ismc_gain = protocol_laws("matched_gain")["ismc"]
+    diarc_flow = protocol_laws("matched_flow")["diarc"]
     for case, paper in paper_totals.items():
         traj, dist, _ = CASES[case]
         sc = Scenario.paper(traj, disturbance=dist, duration=duration)
-        ismc_m = _total(sc, protocol_laws("matched_gain")["ismc"], progress,
-                        f"ismc (matched gain) on {case}")
-        diarc_f = _total(sc, protocol_laws("matched_flow")["diarc"], progress,
-                         f"diarc (matched flow) on {case}")
+        ismc_m = _total(sc, ismc_gain, progress, f"ismc (matched gain) on {case}")
+        diarc_f = _total(sc, diarc_flow, progress, f"diarc (matched flow) on {case}")
         pairs = {"paper": (paper["ismc"], paper["diarc"]),
                  "matched_gain": (ismc_m, paper["diarc"]),
                  "matched_flow": (paper["ismc"], diarc_f), "matched": (ismc_m, diarc_f)}

@@ -50,7 +50,6 @@ LOG_STATE, LOG_TAU, LOG_ERR, LOG_NU_D = slice(0, 10), slice(10, 13), slice(13, 1
 LOG_INTERNALS = slice(21, None)
 # Layout of the carried vector z = [plant state, τ applied over the last sample, controller state]
 Z_STATE, Z_TAU_PREV, Z_CONTROLLER = slice(0, 10), slice(10, 13), slice(13, None)
-NU_INDEX = (5, 8, 9)          # u, q, r in the plant state: the actuated velocities
 
 
 class SimulationError(RuntimeError):
@@ -242,8 +241,8 @@ N_D = 5      # generalised forces of an external-force input (Du, Dv, Dw, Dq, Dr
 
 def velocity_errors(x, nu_d):
     """e = [u − u_d, q − q_d, r − r_d] (Eq. 18)."""
-    return ca.vertcat(x[NU_INDEX[0]] - nu_d[0], x[NU_INDEX[1]] - nu_d[1],
-                      x[NU_INDEX[2]] - nu_d[2])
+    u, q, r = model.NU_INDEX
+    return ca.vertcat(x[u] - nu_d[0], x[q] - nu_d[1], x[r] - nu_d[2])
 
 
 def law_context(scenario: Scenario, t, x, nu_d, nu_d_dot, world,

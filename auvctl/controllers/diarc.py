@@ -22,11 +22,10 @@ import numpy as np
 
 from .. import adaptation
 from ..errors import FieldError, check_bool, check_choice, check_number, check_sequence
+from ..model import NU_INDEX  # u, q, r in the state vector
 from ..params import LUMPED_SIZES as SIZES  # (5, 5, 4): θ1, θ2, θ3 of Eq. 21
 from ..params import lumped
 from .base import DynamicsLaw, LawContext, robust_bound
-
-NU_INDEX = (5, 8, 9)   # u, q, r in the state vector
 
 
 @dataclass(frozen=True)

@@ -36,7 +36,11 @@ class Tunable(DynamicsLaw):
                              "Tunable")
         self.law, self.names = law, names
         self.name = law.name
-        self.gains = law.gains
+
+    @property
+    def gains(self):
+        """The wrapped law's gains (numeric: the values this law runs with)."""
+        return self.law.gains
 
     # the numbers --------------------------------------------------------------------------
     def sizes(self) -> tuple:
@@ -51,31 +55,31 @@ class Tunable(DynamicsLaw):
         return np.concatenate([np.atleast_1d(np.asarray(getattr(self.law.gains, n), float))
                                for n in self.names])
 
+    def _split(self, flat) -> dict:
+        """{name: scalar or tuple} from a flat sequence (numbers or SX entries) laid out
+        like :meth:`values`."""
+        out, a = {}, 0
+        for n, size in zip(self.names, self.sizes(), strict=True):
+            out[n] = flat[a] if np.ndim(getattr(self.law.gains, n)) == 0 else \
+                tuple(flat[a + j] for j in range(size))
+            a += size
+        return out
+
     def with_values(self, values) -> Tunable:
         """The same tunable law with other gain values (validated by the gains class)."""
-        v = np.asarray(values, dtype=float).ravel()
-        if v.size != self.n_inputs:
-            raise FieldError("values", f"{v.size} numbers", f"must be {self.n_inputs}",
+        v = [float(x) for x in np.asarray(values, dtype=float).ravel()]
+        if len(v) != self.n_inputs:
+            raise FieldError("values", f"{len(v)} numbers", f"must be {self.n_inputs}",
                              "Tunable.with_values")
-        kw, a = {}, 0
-        for n, size in zip(self.names, self.sizes(), strict=True):
-            part = v[a:a + size]
-            kw[n] = float(part[0]) if np.ndim(getattr(self.law.gains, n)) == 0 else \
-                tuple(float(x) for x in part)
-            a += size
         law = copy.copy(self.law)
-        law.gains = dataclasses.replace(self.law.gains, **kw)
+        law.gains = dataclasses.replace(self.law.gains, **self._split(v))
         return Tunable(law, self.names)
 
     def _symbolic(self, sym):
         """The wrapped law with the tunable gains replaced by the SX entries ``sym``."""
         gains = copy.copy(self.law.gains)
-        a = 0
-        for n, size in zip(self.names, self.sizes(), strict=True):
-            value = sym[a] if np.ndim(getattr(self.law.gains, n)) == 0 else \
-                tuple(sym[a + j] for j in range(size))
+        for n, value in self._split(sym).items():
             object.__setattr__(gains, n, value)        # frozen dataclass, symbolic values
-            a += size
         law = copy.copy(self.law)
         law.gains = gains
         return law

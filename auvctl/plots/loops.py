@@ -26,7 +26,7 @@ def loops_bode(res, trim: str | None = None, loop: str = "inner", fig=None):
     trim = _pick(res, trim)
     if fig is None:
         fig = plt.figure(figsize=(8.4, 6.0))
-    omega = np.logspace(-3, np.log10(0.9 * np.pi / 0.01), 600)
+    omega = np.logspace(-3, np.log10(0.9 * np.pi / res.dt), 600)   # to near π/dt
     axes = np.array([[fig.add_subplot(2, 1, 1)], [fig.add_subplot(2, 1, 2)]])
     for law in res.controllers():
         for ch in ("surge", "pitch", "yaw"):
